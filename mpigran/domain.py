@@ -1,0 +1,53 @@
+"""The simulation box: bounds and periodicity per axis (no MPI here).
+
+``lo``/``hi`` bound the region particles may occupy; along a periodic axis
+positions wrap into [lo, hi) and the faces are a neighbour relation handled
+by the halo exchange (SPEC section 5, DESIGN property 3).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Domain:
+    lo: np.ndarray          # [dim] m
+    hi: np.ndarray          # [dim] m
+    periodic: tuple         # [dim] bool
+
+    def __post_init__(self):
+        object.__setattr__(self, "lo", np.asarray(self.lo, dtype=np.float64))
+        object.__setattr__(self, "hi", np.asarray(self.hi, dtype=np.float64))
+        object.__setattr__(self, "periodic", tuple(bool(b) for b in self.periodic))
+        if not (self.lo.shape == self.hi.shape == (len(self.periodic),)):
+            raise ValueError("Domain: lo, hi, periodic must have one entry per axis")
+        if np.any(self.hi <= self.lo):
+            raise ValueError(f"Domain: hi {self.hi} must exceed lo {self.lo}")
+
+    @property
+    def dim(self):
+        return len(self.periodic)
+
+    @property
+    def length(self):
+        return self.hi - self.lo
+
+    def wrap(self, x):
+        """Wrap positions x [n, dim] into [lo, hi) along periodic axes, in place."""
+        for a, per in enumerate(self.periodic):
+            if per:
+                L = self.hi[a] - self.lo[a]
+                xa = x[:, a]
+                xa -= np.floor((xa - self.lo[a]) / L) * L
+                # floor can leave xa == hi by round-off
+                xa[xa >= self.hi[a]] -= L
+        return x
+
+    def to_dict(self):
+        return {"lo": self.lo.tolist(), "hi": self.hi.tolist(), "periodic": list(self.periodic)}
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls(np.array(d["lo"]), np.array(d["hi"]), tuple(d["periodic"]))

@@ -1,0 +1,184 @@
+"""Structure-of-arrays particle storage for one rank.
+
+Layout: owned particles occupy rows ``[0, n_owned)``, ghosts (copies of
+neighbours' particles or periodic images) rows ``[n_owned, n_total)``.
+Every field is a numpy buffer with spare capacity; growth doubles the
+capacity so that appending is amortised O(1) and no step copies everything.
+
+Fields are declared in ``FIELDS`` with their per-particle shape and unit; a
+scene allocates only the fields it needs (``Particles(dim, names)``).
+Symmetric tensors are stored in Voigt order ``VOIGT = (xx, yy, zz, yz, xz,
+xy)`` as 6 components in 2-D and 3-D alike (2-D is plane strain in x-z: the
+constitutive code is written once for 3x3 tensors; SPEC section 0).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+# Particle kinds (``kind`` field).
+GRANULAR = 0   # material particle, momentum solved (or element-test particle)
+WALL = 1       # dummy boundary particle with prescribed motion (SPEC section 5)
+IMPOSED = 2    # velocity imposed from the job, e.g. element-test buffer layers
+
+# Voigt order of symmetric 3x3 tensors: index -> (row, col).
+VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
+
+# Map from 2-D vector index (x, z) to 3-D tensor index (x=0, y=1, z=2).
+AXES_2D = (0, 2)
+
+
+def _vec(dim):
+    return (dim,)
+
+
+def _mat(dim):
+    return (dim, dim)
+
+
+# name -> (shape-maker(dim), dtype, unit / meaning)
+FIELDS = {
+    "id":      (lambda d: (), np.int64, "global id, dense 0..N-1 at creation"),
+    "kind":    (lambda d: (), np.int8, "GRANULAR / WALL / IMPOSED"),
+    "m":       (lambda d: (), np.float64, "kg (per unit depth in 2-D: kg/m)"),
+    "x":       (_vec, np.float64, "m  [particle, dim]"),
+    "v":       (_vec, np.float64, "m/s  [particle, dim]"),
+    "rho":     (lambda d: (), np.float64, "kg/m^3"),
+    "sigma_h": (lambda d: (6,), np.float64, "Pa, frictional stress, Voigt, tension +"),
+    "sigma":   (lambda d: (6,), np.float64, "Pa, total stress sigma_h + sigma_v, Voigt"),
+    "L":       (lambda d: (3, 3), np.float64, "1/s, velocity gradient dv_a/dx_b (3-D embedding)"),
+    "drho":    (lambda d: (), np.float64, "kg/m^3/s, continuity rate (eq. 20)"),
+    "dv":      (_vec, np.float64, "m/s^2, acceleration (eq. 21)"),
+    "dsigma_h": (lambda d: (6,), np.float64, "Pa/s, frictional stress rate (eq. 4)"),
+    "x0":      (_vec, np.float64, "m, position at start of step (integrator)"),
+    "v0":      (_vec, np.float64, "m/s, velocity at start of step (integrator)"),
+    "rho0":    (lambda d: (), np.float64, "kg/m^3, density at start of step"),
+    "sigma_h0": (lambda d: (6,), np.float64, "Pa, sigma_h at start of step"),
+    "x_ref":   (_vec, np.float64, "m, reference position (walls: position at t=0)"),
+    "nfallback": (lambda d: (), np.int8, "1 where renormalisation fell back"),
+}
+
+
+class Particles:
+    """Per-rank SoA particle store (owned first, then ghosts)."""
+
+    def __init__(self, dim: int, names, capacity: int = 16):
+        if dim not in (2, 3):
+            raise ValueError(f"dim must be 2 or 3, got {dim}")
+        self.dim = dim
+        self.n_owned = 0
+        self.n_ghost = 0
+        self._cap = max(int(capacity), 16)
+        self._buf = {}
+        for name in dict.fromkeys(["id", "kind", "m", "x", *names]):
+            self.add_field(name)
+
+    # -- declaration ---------------------------------------------------------
+    def add_field(self, name: str):
+        if name in self._buf:
+            return
+        if name not in FIELDS:
+            raise KeyError(f"unknown particle field '{name}'")
+        shape, dtype, _ = FIELDS[name]
+        self._buf[name] = np.zeros((self._cap, *shape(self.dim)), dtype=dtype)
+
+    @property
+    def names(self):
+        return tuple(self._buf)
+
+    def has(self, name):
+        return name in self._buf
+
+    def shape_of(self, name):
+        return self._buf[name].shape[1:]
+
+    # -- sizes ---------------------------------------------------------------
+    @property
+    def n_total(self):
+        return self.n_owned + self.n_ghost
+
+    @property
+    def capacity(self):
+        return self._cap
+
+    def reserve(self, n: int):
+        """Make room for n rows in total (keeps the first n_total rows)."""
+        if n <= self._cap:
+            return
+        cap = self._cap
+        while cap < n:
+            cap *= 2
+        nt = self.n_total
+        for name, b in self._buf.items():
+            nb = np.zeros((cap, *b.shape[1:]), dtype=b.dtype)
+            nb[:nt] = b[:nt]
+            self._buf[name] = nb
+        self._cap = cap
+
+    # -- access --------------------------------------------------------------
+    def __getattr__(self, name):
+        # Views of owned + ghost rows; only for declared fields.
+        buf = self.__dict__.get("_buf")
+        if buf is not None and name in buf:
+            return buf[name][: self.n_owned + self.n_ghost]
+        raise AttributeError(name)
+
+    def owned(self, name):
+        return self._buf[name][: self.n_owned]
+
+    def ghosts(self, name):
+        return self._buf[name][self.n_owned: self.n_total]
+
+    def all(self, name):
+        return self._buf[name][: self.n_total]
+
+    def buffer(self, name):
+        """Full-capacity buffer (rows beyond n_total are scratch)."""
+        return self._buf[name]
+
+    # -- owned-set changes (ghosts are dropped: rebuild them afterwards) ------
+    def clear_ghosts(self):
+        self.n_ghost = 0
+
+    def append_owned(self, data: dict):
+        """Append owned particles; ``data`` maps field name -> array [k, ...].
+
+        Fields missing from ``data`` are zero. Ghosts are dropped.
+        """
+        self.clear_ghosts()
+        k = len(data["id"])
+        self.reserve(self.n_owned + k)
+        s = slice(self.n_owned, self.n_owned + k)
+        for name, b in self._buf.items():
+            if name in data:
+                b[s] = data[name]
+            else:
+                b[s] = 0
+        self.n_owned += k
+
+    def take_owned(self, idx):
+        """Return a dict of copies of owned rows ``idx`` for every field."""
+        return {name: b[idx].copy() for name, b in self._buf.items()}
+
+    def keep_owned(self, mask):
+        """Keep owned rows where mask is True (order preserved); drop ghosts."""
+        self.clear_ghosts()
+        keep = np.flatnonzero(mask)
+        k = len(keep)
+        for b in self._buf.values():
+            b[:k] = b[keep]
+        self.n_owned = k
+
+    def permute_owned(self, order):
+        """Reorder owned rows (e.g. by cell, for locality); drops ghosts."""
+        self.clear_ghosts()
+        for b in self._buf.values():
+            b[: self.n_owned] = b[order]
+
+    # -- ghosts ----------------------------------------------------------------
+    def set_ghost_count(self, k: int):
+        self.reserve(self.n_owned + k)
+        self.n_ghost = k
+
+    def __repr__(self):
+        return (f"Particles(dim={self.dim}, owned={self.n_owned}, "
+                f"ghosts={self.n_ghost}, fields={list(self._buf)})")
