@@ -1,0 +1,120 @@
+"""`mpigran` command line: run, check, show-job, element, info.
+
+The job is validated on every rank before anything heavy (numpy, numba,
+mpi4py) is imported: validation is deterministic, so every rank reaches the
+same verdict without communicating, rank 0 alone prints it, and every rank
+exits with status 2 -- a bad job can never leave ranks waiting in MPI.
+"""
+import argparse
+import os
+import sys
+import warnings
+
+from .jobfile import JobError, dump_toml, load_job, summary
+
+EXIT_JOB_ERROR = 2
+_RANK_VARS = ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK")
+
+
+def launcher_rank():
+    """This process's rank as the MPI launcher announced it (0 when not launched by one)."""
+    for var in _RANK_VARS:
+        if os.environ.get(var, "").isdigit():
+            return int(os.environ[var])
+    return 0
+
+
+def _say(text, stream=None):
+    if launcher_rank() == 0:
+        print(text, file=stream or sys.stdout, flush=True)
+
+
+def _load(args):
+    """The resolved job, or None after printing the error (rank 0) ."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            job = load_job(args.job, args.set)
+    except JobError as exc:
+        _say(f"error: {exc}", sys.stderr)
+        return None
+    for w in job["_warnings"]:
+        _say(f"warning: {w}", sys.stderr)
+    return job
+
+
+def _cmd_run(args):
+    job = _load(args)
+    if job is None:
+        return EXIT_JOB_ERROR
+    from .simulation import run_job   # heavy (numba, mpi4py): only after the job is known good
+    run_job(job, restart=args.restart, quiet=args.quiet, log_file=args.log)
+    return 0
+
+
+def _cmd_check(args):
+    job = _load(args)
+    if job is None:
+        return EXIT_JOB_ERROR
+    _say(f"OK: {summary(job)}")
+    return 0
+
+
+def _cmd_show_job(args):
+    job = _load(args)
+    if job is None:
+        return EXIT_JOB_ERROR
+    _say(dump_toml(job).rstrip("\n"))
+    return 0
+
+
+def _cmd_element(args):
+    job = _load(args)
+    if job is None:
+        return EXIT_JOB_ERROR
+    from .element.driver import run_element
+    run_element(job, args.csv)
+    return 0
+
+
+def _cmd_info(args):
+    from .info import environment, format_environment
+    # This process does no communication: skip MPI_Init (allowed for version queries).
+    _say(format_environment(environment(initialize_mpi=False)))
+    return 0
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="mpigran", description="MPI-parallel SPH for granular media "
+                                "(Peng et al. 2016). Job files: docs/jobfile.md.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def with_job(name, helptext):
+        s = sub.add_parser(name, help=helptext, description=helptext)
+        s.add_argument("job", metavar="JOB", help="job file (TOML)")
+        s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                       help="override a job key; VALUE is a TOML literal (else a string); repeatable")
+        return s
+
+    s = with_job("run", "run a simulation (under mpirun for several ranks)")
+    s.add_argument("--restart", metavar="FILE", help="continue from this checkpoint")
+    s.add_argument("--quiet", action="store_true", help="no progress on the terminal")
+    s.add_argument("--log", metavar="FILE", help="also write the log to FILE (rank 0)")
+    s.set_defaults(func=_cmd_run)
+    with_job("check", "validate a job file; exit 0 if valid, 2 if not").set_defaults(func=_cmd_check)
+    with_job("show-job", "print the fully resolved job (SI, defaults filled)").set_defaults(func=_cmd_show_job)
+    s = with_job("element", "run the stress-point (element test) driver on a job")
+    s.add_argument("--csv", metavar="FILE", help="write the stress path to this CSV file")
+    s.set_defaults(func=_cmd_element)
+    sub.add_parser("info", help="print versions of mpigran and its MPI/HDF5 stack",
+                   description="print versions of mpigran and its MPI/HDF5 stack").set_defaults(func=_cmd_info)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""Instability guard (issue 6 item 5): checked on the owned particles after each step.
+
+Returns a message naming step, global id, field and value of the first bad
+particle, or None. The caller reduces the flag across ranks so all ranks
+stop together and the last good snapshot stays valid.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+CHECKED = ("x", "v", "rho", "sigma_h")
+
+
+def check_state(p, scene, job, step):
+    n = p.n_owned
+    if n == 0:
+        return None
+    ids = p.owned("id")
+    for f in CHECKED:
+        if not p.has(f):
+            continue
+        a = p.owned(f).reshape(n, -1)
+        bad = ~np.isfinite(a).all(axis=1)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return (f"step {step}: particle id {int(ids[i])} has non-finite {f} = "
+                    f"{a[i].tolist()} ({int(bad.sum())} such particles on this rank)")
+    if p.has("v"):
+        vmax = job["guard"]["v_max"]
+        sp = np.sqrt(np.einsum("nd,nd->n", p.owned("v"), p.owned("v")))
+        i = int(np.argmax(sp))
+        if sp[i] > vmax:
+            return (f"step {step}: particle id {int(ids[i])} has |v| = {sp[i]:.4g} m/s "
+                    f"> guard.v_max = {vmax:g} m/s at x = {p.owned('x')[i].tolist()}")
+    dom = scene.domain
+    x = p.owned("x")
+    for a, per in enumerate(dom.periodic):
+        if per:
+            continue
+        out = (x[:, a] < dom.lo[a]) | (x[:, a] > dom.hi[a])
+        if out.any():
+            i = int(np.flatnonzero(out)[0])
+            return (f"step {step}: particle id {int(ids[i])} left the domain along axis {a}: "
+                    f"x = {x[i].tolist()} outside [{dom.lo[a]:g}, {dom.hi[a]:g}] m")
+    return None

@@ -1,0 +1,197 @@
+"""Collective parallel HDF5 snapshots, one file per output step (docs/output.md).
+
+Layout: ``<run>/snapshots/snap_<step:08d>.h5``. All ranks write a hidden
+temporary file ``.snap_<step>.h5.tmp`` with h5py's 'mpio' driver; after every
+rank has closed it rank 0 renames it, so a crash mid-write (even SIGKILL of a
+rank) leaves earlier snapshots and ``run.xdmf`` intact.
+
+Row r of every dataset is the particle with global id r (ids are dense,
+DESIGN property 7). Each rank sorts its rows by id and selects the union of
+the contiguous id runs it owns as one hyperslab, so every dataset is a single
+collective H5Dwrite per rank: no gather to rank 0, no global sort.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import h5py
+import numpy as np
+from h5py import h5fd, h5p, h5s
+
+from ..particles import VOIGT
+from . import xdmf as _xdmf
+from .metadata import UNITS, provenance, write_attrs
+
+SNAP_DIR = "snapshots"
+FORMAT = "mpigran-snapshot"
+FORMAT_VERSION = 1
+
+
+def snapshot_name(step: int) -> str:
+    return f"snap_{int(step):08d}.h5"
+
+
+def voigt_to_full(s):
+    """Voigt (xx, yy, zz, yz, xz, xy) [n, 6] -> symmetric [n, 3, 3]."""
+    s = np.asarray(s)
+    out = np.empty((s.shape[0], 3, 3), dtype=s.dtype)  # [particle, 3, 3]
+    for k, (a, b) in enumerate(VOIGT):
+        out[:, a, b] = s[:, k]
+        out[:, b, a] = s[:, k]
+    return out
+
+
+def pad_to_3d(vec):
+    """2-D plane-strain vectors (x, z) [n, 2] -> [n, 3] with y = 0 (SPEC section 0)."""
+    vec = np.asarray(vec)
+    out = np.zeros((vec.shape[0], 3), dtype=vec.dtype)  # [particle, 3]
+    out[:, 0] = vec[:, 0]
+    out[:, 2] = vec[:, 1]
+    return out
+
+
+def id_runs(sorted_ids):
+    """Contiguous runs of sorted, unique ids -> (starts, lengths)."""
+    n = sorted_ids.shape[0]
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    brk = np.flatnonzero(np.diff(sorted_ids) != 1) + 1
+    first = np.concatenate(([0], brk))
+    last = np.concatenate((brk, [n]))
+    return sorted_ids[first].astype(np.int64), (last - first).astype(np.int64)
+
+
+def collective_dxpl():
+    dxpl = h5p.create(h5p.DATASET_XFER)
+    dxpl.set_dxpl_mpio(h5fd.MPIO_COLLECTIVE)
+    return dxpl
+
+
+def write_rows(dset, starts, lengths, data, dxpl):
+    """Collectively write ``data`` [n, ...] to rows given as runs (starts, lengths).
+
+    Every rank must call this for every dataset, also with no rows (then the
+    selection is empty but the rank still joins the collective call).
+    """
+    rest = dset.shape[1:]
+    fspace = dset.id.get_space()
+    data = np.ascontiguousarray(data, dtype=dset.dtype)
+    if data.shape[0] == 0:
+        fspace.select_none()
+        mspace = h5s.create_simple((1, *rest))
+        mspace.select_none()
+        data = np.zeros((1, *rest), dtype=dset.dtype)
+    else:
+        fspace.select_none()
+        zeros = (0,) * len(rest)
+        for a, n in zip(starts.tolist(), lengths.tolist()):
+            fspace.select_hyperslab((a, *zeros), (n, *rest), op=h5s.SELECT_OR)
+        mspace = h5s.create_simple(data.shape)
+    dset.id.write(mspace, fspace, data, dxpl=dxpl)
+
+
+def prepare_field(name, arr, dim, precision):
+    """Array as stored: Voigt -> 3x3, floats cast to the output precision."""
+    arr = np.asarray(arr)
+    if arr.ndim == 2 and arr.shape[1] == 6:
+        arr = voigt_to_full(arr)
+    if np.issubdtype(arr.dtype, np.floating):
+        arr = arr.astype(precision, copy=False)
+    return arr
+
+
+class SnapshotWriter:
+    """Writes snapshots of one run (collective: every rank constructs and calls write).
+
+    meta: {"job": resolved job as TOML text, "parameters": dict with units,
+    any other scalar/str entries become file attributes}. Must be identical
+    on all ranks.
+    """
+
+    def __init__(self, comm, run_dir, dim, n_global, meta: dict | None = None,
+                 precision="float64", xdmf=True):
+        if dim not in (2, 3):
+            raise ValueError(f"dim must be 2 or 3, got {dim}")
+        if precision not in ("float32", "float64"):
+            raise ValueError(f"precision must be float32 or float64, got {precision!r}")
+        self.comm = comm
+        self.run_dir = os.path.abspath(run_dir)
+        self.snap_dir = os.path.join(self.run_dir, SNAP_DIR)
+        self.dim = int(dim)
+        self.n_global = int(n_global)
+        self.precision = np.dtype(precision)
+        self.meta = dict(meta or {})
+        self.index = None
+        if comm.Get_rank() == 0:
+            os.makedirs(self.snap_dir, exist_ok=True)
+            if xdmf:
+                # Picks up snapshots of an earlier (restarted) run in this folder.
+                self.index = _xdmf.XdmfIndex(self.run_dir)
+        comm.Barrier()
+
+    def _file_attrs(self, step, t, dt):
+        job = self.meta.get("job", "")
+        params = self.meta.get("parameters", {})
+        extra = {k: v for k, v in self.meta.items() if k not in ("job", "parameters")}
+        return {"format": FORMAT, "format_version": FORMAT_VERSION,
+                "t": float(t), "step": int(step), "dt": float(dt), "dim": self.dim,
+                "n_particles": self.n_global, "precision": self.precision.name,
+                **provenance(self.comm), "job_toml": job, "parameters": params, **extra}
+
+    def write(self, step, t, dt, ids, fields: dict) -> dict:
+        """Write one snapshot (collective). ids [n_owned] int64, fields[name] [n_owned, ...].
+
+        Voigt [n, 6] fields are stored as full [n, 3, 3]; 2-D 'x'/'v' are
+        also stored padded as 'x3'/'v3' [n, 3] (y = 0) for ParaView.
+        Returns {"path", "bytes", "seconds"} (same on every rank).
+        """
+        t0 = time.perf_counter()
+        comm = self.comm
+        ids = np.asarray(ids, dtype=np.int64)  # [n_owned]
+        n_loc = ids.shape[0]
+        n_sum = comm.allreduce(n_loc)
+        bad = int(n_loc and (ids.min() < 0 or ids.max() >= self.n_global))
+        if comm.allreduce(bad) or n_sum != self.n_global:
+            raise ValueError(f"snapshot {step}: rows must be ids 0..{self.n_global - 1} "
+                             f"once each (got {n_sum} rows, {comm.allreduce(bad)} ranks out of range)")
+        order = np.argsort(ids, kind="stable")
+        starts, lengths = id_runs(ids[order])
+
+        stored = {"id": ids}
+        for name, arr in fields.items():
+            if name == "id":
+                continue
+            arr = np.asarray(arr)
+            if arr.shape[0] != n_loc:
+                raise ValueError(f"field {name!r} has {arr.shape[0]} rows, ids {n_loc}")
+            stored[name] = prepare_field(name, arr, self.dim, self.precision)
+            if self.dim == 2 and name in ("x", "v"):
+                stored[name + "3"] = pad_to_3d(stored[name])
+        # Same dataset order on every rank (creation is collective).
+        names = sorted(stored)
+        shapes = {k: stored[k].shape[1:] for k in names}
+        dtypes = {k: stored[k].dtype.str for k in names}
+        ref = comm.bcast((names, shapes, dtypes), root=0)
+        if ref != (names, shapes, dtypes):
+            raise ValueError(f"snapshot {step}: ranks disagree on fields/shapes/dtypes")
+
+        final = os.path.join(self.snap_dir, snapshot_name(step))
+        tmp = os.path.join(self.snap_dir, "." + snapshot_name(step) + ".tmp")
+        dxpl = collective_dxpl()
+        with h5py.File(tmp, "w", driver="mpio", comm=comm) as f:
+            write_attrs(f, self._file_attrs(step, t, dt))
+            for k in names:
+                d = f.create_dataset(k, shape=(self.n_global, *shapes[k]), dtype=stored[k].dtype)
+                d.attrs["unit"] = UNITS.get(k, "")
+                write_rows(d, starts, lengths, stored[k][order], dxpl)
+        comm.Barrier()  # every rank has closed the file
+        nbytes = 0
+        if comm.Get_rank() == 0:
+            os.replace(tmp, final)
+            nbytes = os.path.getsize(final)
+            if self.index is not None:
+                self.index.add_file(final)
+                self.index.write()
+        nbytes = comm.bcast(nbytes, root=0)
+        return {"path": final, "bytes": int(nbytes), "seconds": time.perf_counter() - t0}

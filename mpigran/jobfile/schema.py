@@ -1,0 +1,230 @@
+"""Job-file schema: every key of every section, as data (no logic).
+
+Each key is a ``Key(type, default, unit, range, choices, help, periodic)``:
+
+- ``type``: "float" (TOML int accepted), "int", "bool", "str", "list[str]".
+- ``default``: a value; ``REQUIRED`` (must be given, by the job or a
+  material preset); ``DERIVED`` (computed from other keys at resolution,
+  rule in ``help``); ``None`` (optional, stays unset when omitted).
+- ``unit``: unit as written in the job file (p3, q3 in 1/kPa and *_deg in
+  degrees are converted to SI when the job is resolved, SPEC section 0).
+- ``range``: interval in math notation, e.g. "(1, 3]", "[0, inf)"; "" = any.
+- ``choices``: allowed values (for list[str]: allowed elements).
+- ``periodic``: the key is the length of a periodic box axis, so it must be
+  at least two kernel support radii, 2 * (2 h) (SPEC 2.1: support 2h), or a
+  particle would meet its own periodic image twice.
+
+[scene].kind selects one extra table SCENE_KEYS[kind], validated in the
+same [scene] section as SCENE_COMMON. [material] keys split by model.
+``mpigran.jobfile.markdown.schema_markdown()`` renders this as docs/jobfile.md.
+"""
+from typing import NamedTuple
+
+
+class _Marker:
+    def __init__(self, name):
+        self.name = name
+
+    def __repr__(self):
+        return self.name
+
+
+REQUIRED = _Marker("REQUIRED")
+DERIVED = _Marker("DERIVED")
+
+
+class Key(NamedTuple):
+    type: str
+    default: object
+    unit: str = ""
+    range: str = ""
+    choices: tuple = ()
+    help: str = ""
+    periodic: bool = False
+
+
+SCENE_KINDS = ("elastic_pulse", "simple_shear", "annular_shear", "incline",
+               "collapse", "drum", "column")
+
+_WALLS = Key("int", 4, "", "[1, inf)", help="layers of wall (dummy) particles; "
+             "must be at least 2h thick (SPEC 5)")
+
+SCENE_COMMON = {
+    "kind": Key("str", REQUIRED, choices=SCENE_KINDS, help="which scene to build"),
+    "dim": Key("int", 2, choices=(2, 3), help="2 = plane strain in x-z, 3 = 3-D"),
+    "dx": Key("float", REQUIRED, "m", "(0, inf)", help="initial particle spacing"),
+    "h_over_dx": Key("float", 1.3, "", "(1, 3]", help="smoothing length h / dx "
+                     "(kernel support radius 2h, SPEC 2.1)"),
+    "g": Key("float", 9.81, "m/s^2", "[0, inf)", help="gravity magnitude"),
+}
+
+SCENE_KEYS = {
+    "elastic_pulse": {
+        "length": Key("float", 1.0, "m", "(0, inf)", help="bar length along x"),
+        "width": Key("float", 0.04, "m", "(0, inf)", periodic=True,
+                     help="cross-section size along the other axes"),
+        "amplitude": Key("float", 1e-3, "m/s", "[0, inf)", help="pulse velocity amplitude"),
+        "pulse_width": Key("float", 0.1, "m", "(0, inf)", help="spatial width of the pulse"),
+    },
+    "simple_shear": {
+        "size": Key("float", 0.1, "m", "(0, inf)", periodic=True,
+                    help="side of the square sample, periodic along x (SPEC 6.1)"),
+        "shear_rate": Key("float", 0.01, "1/s", help="imposed L_xz: v_x = shear_rate * z"),
+        "p0": Key("float", 1e5, "Pa", "(0, inf)", help="initial mean pressure"),
+        "K0": Key("float", 1.0, "", "(0, 2]", help="initial horizontal/vertical stress ratio"),
+    },
+    "annular_shear": {
+        "size": Key("float", 0.1, "m", "(0, inf)", periodic=True,
+                    help="side of the square sample, periodic along x (SPEC 6.2)"),
+        "p0": Key("float", 500.0, "Pa", "(0, inf)", help="initial mean pressure"),
+        "K0": Key("float", 1.0, "", "(0, 2]", help="initial horizontal/vertical stress ratio"),
+        "j0": Key("float", 10.0, "1/s", "[0, inf)", help="hold rate: v_x = 2 j(t) z"),
+        "t_hold": Key("float", 0.5, "s", "[0, inf)", help="time at j0"),
+        "j1": Key("float", 500.0, "1/s", "[0, inf)", help="rate at the end of the ramp"),
+        "t_ramp": Key("float", 20.0, "s", "[0, inf)", help="duration of the linear ramp j0 -> j1"),
+    },
+    "incline": {
+        "height": Key("float", 0.03, "m", "(0, inf)", help="layer height H (SPEC 6.3)"),
+        "length": Key("float", 0.03, "m", "(0, inf)", periodic=True,
+                      help="length along the slope"),
+        "theta_deg": Key("float", REQUIRED, "deg", "[0, 90)",
+                         help="slope angle (gravity tilted by theta; resolved also as theta in rad)"),
+        "K0": Key("float", 0.5, "", "(0, 2]", help="geostatic initial stress ratio"),
+        "wall_layers": _WALLS,
+    },
+    "collapse": {
+        "pile_width": Key("float", 0.2, "m", "(0, inf)", help="initial pile width (SPEC 6.4)"),
+        "pile_height": Key("float", 0.1, "m", "(0, inf)", help="initial pile height"),
+        "floor_length": Key("float", 0.6, "m", "(0, inf)", help="floor length (>= pile_width)"),
+        "settle_time": Key("float", 0.1, "s", "[0, inf)", help="settling time before release"),
+        "K0": Key("float", DERIVED, "", "(0, 2]",
+                  help="geostatic stress ratio; omitted: 1 - sin(phi) from [material] phi_deg"),
+        "wall_layers": _WALLS,
+    },
+    "drum": {
+        "radius": Key("float", 0.144, "m", "(0, inf)", help="drum inner radius"),
+        "fill": Key("float", 0.5, "", "(0, 1)", help="filled fraction of the drum"),
+        "omega": Key("float", 1.0, "1/s", help="angular velocity of the drum (rad/s)"),
+        "settle_time": Key("float", 0.1, "s", "[0, inf)", help="settling time before rotation"),
+        "ramp_time": Key("float", 0.0, "s", "[0, inf)", help="time to ramp omega up from 0"),
+        "wall_layers": _WALLS,
+    },
+    "column": {
+        "height": Key("float", 0.1, "m", "(0, inf)", help="column height"),
+        "width": Key("float", 0.05, "m", "(0, inf)", help="column width"),
+        "K0": Key("float", 0.5, "", "(0, 2]", help="geostatic initial stress ratio"),
+        "wall_layers": _WALLS,
+    },
+}
+
+MATERIAL_PRESETS = ("table1", "table2", "table4", "collapse", "elastic")
+MATERIAL_MODELS = ("hypoplastic_bagnold", "elastic")
+
+MATERIAL_COMMON = {
+    "preset": Key("str", None, choices=MATERIAL_PRESETS,
+                  help="parameter table from mpigran.materials.presets (SPEC 6); "
+                       "keys given in the job override it"),
+    "model": Key("str", DERIVED, choices=MATERIAL_MODELS,
+                 help='constitutive model; omitted: from the preset ("elastic" for preset '
+                      '"elastic"), or without a preset "elastic" if E/nu/rho are given, '
+                      'else "hypoplastic_bagnold"'),
+}
+
+
+def _c(name):
+    return Key("float", REQUIRED, help=f"hypoplastic constant {name} (eq. 3)")
+
+
+MATERIAL_GRANULAR = {
+    "c1": _c("c1"), "c2": _c("c2"), "c3": _c("c3"), "c4": _c("c4"),
+    "e_min": Key("float", REQUIRED, "", "(0, inf)", help="minimum void ratio (eq. 6)"),
+    "p1": Key("float", REQUIRED, help="e_crt = p1 + p2 exp(p3 s) (eq. 7)"),
+    "p2": Key("float", REQUIRED, help="see p1"),
+    "p3": Key("float", REQUIRED, "1/kPa", help="see p1; s = |tr T| (SPEC 3.5); resolved to 1/Pa"),
+    "q1": Key("float", REQUIRED, help="a = q1 + q2 exp(q3 s) (eq. 7)"),
+    "q2": Key("float", REQUIRED, help="see q1"),
+    "q3": Key("float", REQUIRED, "1/kPa", help="see q1; resolved to 1/Pa"),
+    "k_v": Key("float", REQUIRED, "Pa s^2", "[0, inf)", help="Bagnold coefficient (SPEC 3.2)"),
+    "alpha_i_deg": Key("float", REQUIRED, "deg", "(0, 90)",
+                       help="Bagnold internal angle (resolved also as alpha_i in rad)"),
+    "phi_deg": Key("float", None, "deg", "(0, 90)",
+                   help="friction angle, analytic targets only (resolved also as phi in rad)"),
+    "rho_s": Key("float", REQUIRED, "kg/m^3", "(0, inf)", help="grain density; rho = rho_s / (1 + e)"),
+    "e0": Key("float", REQUIRED, "", "(0, inf)", help="initial void ratio, e_min <= e0 <= e_max"),
+    "p_tol": Key("float", 1.0, "Pa", "(0, inf)", help="cut-off: tr T >= -p_tol resets T to the seed (SPEC 3.5)"),
+    "p_seed": Key("float", 1.0, "Pa", "(0, inf)", help="seed state T = -p_seed I; needs 3 p_seed > p_tol"),
+    "eps_crt": Key("float", 1e-3, "", "(0, inf)", help="guard e_crt >= e_min + eps_crt (SPEC 3.5)"),
+    "e_max": Key("float", 1.5, "", "(0, inf)", help="void-ratio cap (SPEC 3.5)"),
+    "gasified_trace": Key("float", 10.0, "Pa", "[0, inf)",
+                          help="isotropic sigma_v dropped where tr D > 0 and |tr sigma_h| < this (SPEC 3.2)"),
+    "bagnold": Key("bool", True, help="include the collisional (Bagnold) stress"),
+}
+
+MATERIAL_ELASTIC = {
+    "E": Key("float", REQUIRED, "Pa", "(0, inf)", help="Young's modulus"),
+    "nu": Key("float", 0.3, "", "[0, 0.5)", help="Poisson's ratio"),
+    "rho": Key("float", REQUIRED, "kg/m^3", "(0, inf)", help="density"),
+}
+
+MATERIAL_BY_MODEL = {"hypoplastic_bagnold": MATERIAL_GRANULAR, "elastic": MATERIAL_ELASTIC}
+
+OUTPUT_FIELDS = ("id", "x", "v", "rho", "e", "sigma", "sigma_h", "p", "kind", "m")
+
+SECTIONS = {
+    "numerics": {
+        "integrator": Key("str", "predictor_corrector",
+                          choices=("predictor_corrector", "kick_drift_kick"), help="time integrator (SPEC 4)"),
+        "chi": Key("float", 0.1, "", "(0, 1]", help="Courant factor of eq. 30"),
+        "c": Key("float", 80.0, "m/s", "(0, inf)", help="numerical sound speed (eq. 30, Pi_ij)"),
+        "c_from_state": Key("bool", True, help="raise c to the state's wave speed (SPEC 3.5)"),
+        "alpha_av": Key("float", 0.01, "", "[0, inf)", help="Monaghan viscosity alpha (SPEC 2)"),
+        "beta_av": Key("float", 0.0, "", "[0, inf)", help="Monaghan viscosity beta"),
+        "renormalise": Key("bool", True, help="corrected kernel gradient (SPEC 2.2)"),
+        "renorm_det_min": Key("float", 0.1, "", "[0, inf)", help="fallback where det A_i < this"),
+        "renorm_cond_max": Key("float", 1e3, "", "[1, inf)", help="fallback where cond A_i > this"),
+        "dt": Key("float", 0.0, "s", "[0, inf)", help="fixed time step; 0 = adaptive"),
+        "dt_floor_ratio": Key("float", 1e-3, "", "(0, 1)",
+                              help="stop when dt < this * initial dt (SPEC 3.5)"),
+        "dgamma_max": Key("float", 1e-4, "", "(0, inf)", help="strain increment per step, imposed-velocity scenes"),
+        "c_s": Key("float", 0.5, "", "(0, inf)", help="stress-ODE stability factor, imposed-velocity scenes"),
+        "visc_C": Key("float", 0.125, "", "(0, inf)", help="viscous limit dt <= C h^2 / nu"),
+        "regularise_interval": Key("int", 100, "steps", "[0, inf)",
+                                   help="MLS stress filter every N steps; 0 = off (SPEC 2.3)"),
+        "wall_repulsion": Key("bool", True, help="short-range wall repulsion (SPEC 5)"),
+    },
+    "time": {
+        "t_end": Key("float", REQUIRED, "s", "(0, inf)", help="end time"),
+        "max_steps": Key("int", 0, "", "[0, inf)", help="stop after this many steps; 0 = unlimited"),
+    },
+    "output": {
+        "path": Key("str", DERIVED, help='output folder; omitted: "runs/<job file stem>"; '
+                                         "resolved to an absolute path"),
+        "interval": Key("float", DERIVED, "s", "(0, inf)",
+                        help="snapshot interval; omitted: t_end / 20; > t_end only warns"),
+        "fields": Key("list[str]", ["id", "x", "v", "rho", "e", "sigma", "p"],
+                      choices=OUTPUT_FIELDS, help="particle fields written to snapshots"),
+        "precision": Key("str", "float64", choices=("float64", "float32"), help="snapshot float type"),
+        "checkpoint_interval": Key("float", 0.0, "s", "[0, inf)", help="restart files; 0 = at end only"),
+        "xdmf": Key("bool", True, help="write the XDMF index"),
+        "plots": Key("bool", True, help="write PNG plots at the end"),
+        "progress_interval": Key("float", 5.0, "s (wall)", "(0, inf)", help="progress line every this wall time"),
+    },
+    "parallel": {
+        "decomposition": Key("str", "rcb", choices=("rcb",), help="domain decomposition"),
+        "rebalance_threshold": Key("float", 0.2, "", "[0, inf)", help="load imbalance (max / mean - 1) that triggers a rebalance"),
+        "rebalance_check_interval": Key("int", 50, "steps", "[1, inf)", help="check the imbalance every N steps"),
+    },
+    "element": {
+        "method": Key("str", "Radau", choices=("Radau", "BDF", "LSODA", "DOP853"),
+                      help="scipy solve_ivp method of the stress-point driver"),
+        "rtol": Key("float", 1e-8, "", "(0, 1e-2]", help="relative tolerance"),
+        "atol": Key("float", 1e-6, "Pa", "(0, inf)", help="absolute tolerance"),
+        "n_out": Key("int", 1000, "", "[2, inf)", help="output points"),
+    },
+    "guard": {
+        "v_max": Key("float", 100.0, "m/s", "(0, inf)", help="stop when any |v| exceeds this"),
+    },
+}
+
+# Top-level order of sections (also the order of dump_toml and the docs).
+SECTION_ORDER = ("scene", "material", "numerics", "time", "output", "parallel", "element", "guard")

@@ -1,0 +1,267 @@
+"""Check a parsed job against the schema and resolve it to SI with defaults.
+
+Pure Python (stdlib only): the CLI validates on every MPI rank before any
+heavy import, so every rank reaches the same verdict without communicating.
+Every failure is a ``JobError`` naming the file, section, key and problem.
+"""
+import difflib
+import math
+import os
+
+from ..materials.presets import PRESETS, PER_KPA_KEYS, DEGREE_KEYS
+from .schema import (DERIVED, REQUIRED, MATERIAL_BY_MODEL, MATERIAL_COMMON,
+                     MATERIAL_ELASTIC, MATERIAL_GRANULAR, SCENE_COMMON, SCENE_KEYS,
+                     SECTION_ORDER, SECTIONS)
+
+PA_PER_KPA = 1e3   # 1/kPa -> 1/Pa: divide by 1e3 (SPEC 0; exact for decimal inputs, unlike * 1e-3)
+
+
+class JobError(Exception):
+    """Invalid job file: the message names file, key and problem."""
+
+
+_TOML_TYPE = {bool: "boolean", int: "integer", float: "float", str: "string",
+              list: "array", dict: "table"}
+
+
+def _toml_type(v):
+    return _TOML_TYPE.get(type(v), type(v).__name__)
+
+
+def _suggest(word, options, brackets=False):
+    # cutoff 0.5 so that two-letter keys still match (c5 -> c4); ties go to the last option
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
+    if not close:
+        return ""
+    return f" (did you mean [{close[0]}]?)" if brackets else f" (did you mean '{close[0]}'?)"
+
+
+def parse_range(text):
+    """'(1, 3]' -> (lo, hi, lo_closed, hi_closed); '' -> None."""
+    if not text:
+        return None
+    lo, hi = text[1:-1].split(",")
+    return float(lo), float(hi), text[0] == "[", text[-1] == "]"
+
+
+def in_range(value, text):
+    r = parse_range(text)
+    if r is None:
+        return True
+    lo, hi, lo_closed, hi_closed = r
+    above = value >= lo if lo_closed else value > lo
+    below = value <= hi if hi_closed else value < hi
+    return above and below
+
+
+class Checker:
+    """Validates sections of one job; ``name`` prefixes every message."""
+
+    def __init__(self, name):
+        self.name = name
+        self.warnings = []
+
+    def fail(self, section, key, problem):
+        where = f"[{section}]" if key is None else f"[{section}] key '{key}'"
+        raise JobError(f"{self.name}: {where}: {problem}")
+
+    def value(self, section, key, spec, v):
+        """Type-, range- and choice-check one given value; returns it (floats as float)."""
+        t = spec.type
+        if t == "float":
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+            if ok:
+                v = float(v)
+                if math.isnan(v):
+                    self.fail(section, key, "nan is not allowed")
+        elif t == "int":
+            ok = isinstance(v, int) and not isinstance(v, bool)
+        elif t == "bool":
+            ok = isinstance(v, bool)
+        elif t == "str":
+            ok = isinstance(v, str)
+        elif t == "list[str]":
+            ok = isinstance(v, list) and all(isinstance(s, str) for s in v)
+        else:  # a schema bug, not a user error
+            raise AssertionError(f"schema type {t!r} of [{section}] {key}")
+        if not ok:
+            unit = f" ({spec.unit})" if spec.unit else ""
+            self.fail(section, key, f"wrong type: expected {t}{unit}, got {_toml_type(v)} {v!r}")
+        if spec.range and not in_range(v, spec.range):
+            self.fail(section, key, f"{v!r} out of range {spec.range}")
+        if spec.choices:
+            items = v if t == "list[str]" else [v]
+            for item in items:
+                if item not in spec.choices:
+                    self.fail(section, key, f"{item!r} is not one of {', '.join(map(repr, spec.choices))}"
+                              + (_suggest(item, spec.choices) if isinstance(item, str) else ""))
+            if t == "list[str]" and len(set(v)) != len(v):
+                self.fail(section, key, f"duplicate entries in {v!r}")
+        return list(v) if t == "list[str]" else v
+
+    def unknown(self, section, key, table, hint=""):
+        self.fail(section, key, "unknown key" + (hint or _suggest(key, table)))
+
+    def section(self, section, given, table, base=None):
+        """Check ``given`` against ``table``; fill from ``base`` (preset) then defaults.
+
+        Returns a dict of every key of ``table``: REQUIRED keys must be given
+        (or come from ``base``); DERIVED keys are left as DERIVED for the caller.
+        """
+        out = {}
+        for key, spec in table.items():
+            if key in given:
+                out[key] = self.value(section, key, spec, given[key])
+            elif base is not None and key in base:
+                out[key] = self.value(section, key, spec, base[key])
+            elif spec.default is REQUIRED:
+                self.fail(section, key, "missing required key")
+            elif isinstance(spec.default, list):
+                out[key] = list(spec.default)
+            else:
+                out[key] = spec.default
+        return out
+
+
+def _as_table(chk, d, section):
+    v = d.get(section, {})
+    if not isinstance(v, dict):
+        chk.fail(section, None, f"must be a table [{section}], got {_toml_type(v)} {v!r}")
+    return v
+
+
+def _check_top(chk, d):
+    for key, v in d.items():
+        if key in SECTION_ORDER or key == "_source":
+            continue
+        if isinstance(v, dict):
+            raise JobError(f"{chk.name}: unknown section [{key}]"
+                           + _suggest(key, SECTION_ORDER, brackets=True))
+        owners = [s for s in SECTION_ORDER if key in _all_keys(s)]
+        where = f" (it belongs in [{owners[0]}])" if owners else ""
+        raise JobError(f"{chk.name}: top-level key '{key}' is outside any section{where}")
+
+
+def _all_keys(section):
+    if section == "scene":
+        keys = set(SCENE_COMMON)
+        for t in SCENE_KEYS.values():
+            keys |= set(t)
+        return keys
+    if section == "material":
+        return set(MATERIAL_COMMON) | set(MATERIAL_GRANULAR) | set(MATERIAL_ELASTIC)
+    return set(SECTIONS[section])
+
+
+def _scene(chk, d):
+    given = _as_table(chk, d, "scene")
+    if "kind" not in given:
+        chk.fail("scene", "kind", "missing required key")
+    kind = chk.value("scene", "kind", SCENE_COMMON["kind"], given["kind"])
+    table = {**SCENE_COMMON, **SCENE_KEYS[kind]}
+    for key in given:
+        if key not in table:
+            owners = [k for k, t in SCENE_KEYS.items() if key in t]
+            hint = (f" for scene kind '{kind}' (it is a key of {', '.join(owners)})"
+                    if owners else "")
+            chk.unknown("scene", key, table, hint)
+    return chk.section("scene", given, table)
+
+
+def _material(chk, d):
+    given = _as_table(chk, d, "material")
+    every = {**MATERIAL_COMMON, **MATERIAL_GRANULAR, **MATERIAL_ELASTIC}
+    for key in given:
+        if key not in every:
+            chk.unknown("material", key, every)
+    common = chk.section("material", given, MATERIAL_COMMON)
+    preset = common["preset"]
+    base = dict(PRESETS.get(preset, {}))
+    model = common["model"]
+    if model is DERIVED:   # a preset decides; without one, elastic-only keys imply elastic
+        if preset is not None:
+            elastic = preset == "elastic"
+        else:
+            elastic = any(k in given for k in MATERIAL_ELASTIC)
+        model = "elastic" if elastic else "hypoplastic_bagnold"
+    if (preset == "elastic") != (model == "elastic") and preset is not None:
+        chk.fail("material", "model", f"model '{model}' contradicts preset '{preset}'")
+    table = MATERIAL_BY_MODEL[model]
+    for key in given:
+        if key not in table and key not in MATERIAL_COMMON:
+            chk.fail("material", key, f"key does not apply to model '{model}'")
+    out = {"preset": preset, "model": model}
+    out.update(chk.section("material", given, table, base={k: v for k, v in base.items() if k in table}))
+    return out
+
+
+def _consistency(chk, job):
+    sc, mat, out, tm = job["scene"], job["material"], job["output"], job["time"]
+    dx, h = sc["dx"], sc["h_over_dx"] * sc["dx"]
+    table = SCENE_KEYS[sc["kind"]]
+    for key, spec in table.items():
+        if spec.unit == "m" and sc[key] < dx:
+            chk.fail("scene", key, f"geometry smaller than one particle: {sc[key]:g} m < dx = {dx:g} m")
+        if spec.periodic and sc[key] < 4.0 * h:
+            chk.fail("scene", key, f"periodic length {sc[key]:g} m shorter than two kernel "
+                                   f"support radii 2*(2h) = {4.0 * h:.6g} m (h = h_over_dx*dx)")
+    if "wall_layers" in table and sc["wall_layers"] * dx < 2.0 * h:
+        chk.fail("scene", "wall_layers", f"{sc['wall_layers']} layers * dx = {sc['wall_layers'] * dx:.6g} m "
+                                         f"thinner than the kernel support 2h = {2.0 * h:.6g} m (SPEC 5)")
+    if sc["kind"] == "collapse" and sc["floor_length"] < sc["pile_width"]:
+        chk.fail("scene", "floor_length", f"{sc['floor_length']!r} m shorter than pile_width "
+                                          f"{sc['pile_width']!r} m")
+    if mat["model"] == "hypoplastic_bagnold":
+        if mat["e0"] < mat["e_min"]:
+            chk.fail("material", "e0", f"e0 = {mat['e0']!r} below e_min = {mat['e_min']!r}")
+        if mat["e0"] > mat["e_max"]:
+            chk.fail("material", "e0", f"e0 = {mat['e0']!r} above e_max = {mat['e_max']!r}")
+        if 3.0 * mat["p_seed"] <= mat["p_tol"]:
+            chk.fail("material", "p_seed", f"3*p_seed = {3.0 * mat['p_seed']:.6g} Pa <= p_tol = "
+                                           f"{mat['p_tol']:g} Pa: the seed would be cut again (SPEC 3.5)")
+    if out["interval"] > tm["t_end"]:
+        chk.warnings.append(f"{chk.name}: [output] key 'interval': {out['interval']!r} s > t_end = "
+                            f"{tm['t_end']!r} s: only the initial and final states are written")
+
+
+def _derive(chk, job, stem):
+    sc, mat, out = job["scene"], job["material"], job["output"]
+    sc["h"] = sc["h_over_dx"] * sc["dx"]   # smoothing length, m
+    if "theta_deg" in sc:
+        sc["theta"] = math.radians(sc["theta_deg"])
+    if mat["model"] == "hypoplastic_bagnold":
+        for key in PER_KPA_KEYS:
+            mat[key] = mat[key] / PA_PER_KPA
+        for key in DEGREE_KEYS:
+            rad = key[:-len("_deg")]
+            mat[rad] = None if mat[key] is None else math.radians(mat[key])
+    if sc.get("K0", None) is DERIVED:
+        if mat.get("phi") is None:
+            chk.fail("scene", "K0", "omitted, and 1 - sin(phi) needs [material] phi_deg")
+        sc["K0"] = 1.0 - math.sin(mat["phi"])
+    if out["path"] is DERIVED:
+        out["path"] = os.path.join("runs", stem)
+    out["path"] = os.path.abspath(out["path"])
+    if out["interval"] is DERIVED:
+        out["interval"] = job["time"]["t_end"] / 20.0
+
+
+def resolve(d, name, stem):
+    """Validated, resolved (SI, defaults filled) copy of the parsed job ``d``."""
+    chk = Checker(name)
+    if not isinstance(d, dict):
+        raise JobError(f"{name}: a job must be a table of sections, got {_toml_type(d)}")
+    _check_top(chk, d)
+    job = {"scene": _scene(chk, d), "material": _material(chk, d)}
+    for section, table in SECTIONS.items():
+        given = _as_table(chk, d, section)
+        for key in given:
+            if key not in table:
+                chk.unknown(section, key, table)
+        job[section] = chk.section(section, given, table)
+    # Interval check needs t_end; resolve derived output keys first.
+    _derive(chk, job, stem)
+    _consistency(chk, job)
+    job = {s: job[s] for s in SECTION_ORDER}
+    job["_warnings"] = chk.warnings
+    return job

@@ -1,0 +1,88 @@
+"""Unified model sigma = sigma_h + sigma_v (SPEC 3.3, paper eq. 13).
+
+One Numba call per stage for all particles: void ratio from density
+(SPEC 3.4, e = rho_s / rho - 1), the frictional rate (eqs. 3-7) and the total
+stress. Also the stiffness figures the time-step control needs (SPEC 3.5).
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from .bagnold import bagnold_stress
+from .hypoplastic import density_function, rate_given_ie, hypoplastic_rate
+from .params import (I_BAGNOLD, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
+                     I_RHO_S, I_TAN_AI)
+from .voigt import from_33, to_33
+
+
+@njit(cache=True, fastmath=False)
+def constitutive_update(sigma_h, l, rho, rho_s, prm, out_dsig_h, out_sigma):
+    """sigma_h [n,6], L [n,3,3], rho [n] -> dsigma_h/dt [n,6], sigma [n,6]."""
+    t33 = np.empty((3, 3))
+    r33 = np.empty((3, 3))
+    v33 = np.empty((3, 3))
+    bag = prm[I_BAGNOLD] != 0.0
+    for p in range(sigma_h.shape[0]):
+        e = rho_s / rho[p] - 1.0                      # SPEC 3.4
+        to_33(sigma_h[p], t33)
+        hypoplastic_rate(t33, l[p], e, prm, r33)
+        from_33(r33, out_dsig_h[p])
+        if bag:
+            tr_h = sigma_h[p, 0] + sigma_h[p, 1] + sigma_h[p, 2]
+            bagnold_stress(l[p], prm[I_KV], prm[I_TAN_AI], tr_h, prm[I_GAS_TRACE], v33)
+            for i in range(3):
+                for j in range(3):
+                    t33[i, j] += v33[i, j]
+        from_33(t33, out_sigma[p])
+
+
+@njit(cache=True, fastmath=False)
+def max_stiffness_rate(l, prm):
+    """max_k |c_k| * max_i ||D_i|| (1/s): explicit stress-ODE stiffness (SPEC 3.5)."""
+    cmax = max(max(abs(prm[I_C1]), abs(prm[I_C2])), max(abs(prm[I_C3]), abs(prm[I_C4])))
+    dmax = 0.0
+    for p in range(l.shape[0]):
+        s = 0.0
+        for i in range(3):
+            for j in range(3):
+                dij = 0.5 * (l[p, i, j] + l[p, j, i])
+                s += dij * dij
+        dmax = max(dmax, math.sqrt(s))
+    return cmax * dmax
+
+
+@njit(cache=True, fastmath=False)
+def uniaxial_modulus(t33, i_e, prm):
+    """Largest |dT_aa/d eps_aa| over uniaxial strain along x, y, z, both signs.
+
+    This is the P-wave modulus M of eq. 3 at the current state (loading and
+    unloading differ: the ||D|| term flips sign with the strain-rate sign).
+    For Table 4 at K0 = 0.5 it gives M = 439 |tr T| on unloading along z and
+    111 |tr T| on loading (SPEC 3.5 quotes 440 and 110).
+    """
+    lu = np.zeros((3, 3))
+    r33 = np.empty((3, 3))
+    m = 0.0
+    for a in range(3):
+        for sgn in (-1.0, 1.0):
+            lu[:, :] = 0.0
+            lu[a, a] = sgn
+            rate_given_ie(t33, lu, i_e, prm[I_C1], prm[I_C2], prm[I_C3], prm[I_C4], r33)
+            m = max(m, abs(r33[a, a]))
+    return m
+
+
+@njit(cache=True, fastmath=False)
+def p_wave_speed_bound(sigma_h, rho, prm):
+    """max_i sqrt(M_i / rho_i) (m/s), M_i the state's uniaxial modulus."""
+    t33 = np.empty((3, 3))
+    c2max = 0.0
+    for p in range(sigma_h.shape[0]):
+        to_33(sigma_h[p], t33)
+        tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
+        e = prm[I_RHO_S] / rho[p] - 1.0
+        # both strain-rate signs are tried, so only |I_e| matters; >= 1 keeps it safe
+        i_e = max(abs(density_function(tr_t, e, prm)), 1.0)
+        c2max = max(c2max, uniaxial_modulus(t33, i_e, prm) / rho[p])
+    return math.sqrt(c2max)

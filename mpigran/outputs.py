@@ -1,0 +1,103 @@
+"""What a run writes: snapshot fields, checkpoints, summary.json, history.csv.
+
+Derived fields (void ratio e, pressure p) are computed here from the particle
+fields; the collective writing itself is ``io.snapshots`` / ``io.restart``.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+
+import numpy as np
+
+from .particles import FIELDS
+
+# Fields carried by a checkpoint beside the evolved ones (all a restart needs).
+CHECKPOINT_EXTRA = ("id", "kind", "m", "x_ref", "v")
+
+
+def derived_field(name, p, job, scene):
+    if name == "e":
+        return job["material"]["rho_s"] / p.owned("rho") - 1.0
+    if name == "p":
+        s = p.owned("sigma")
+        return -(s[:, 0] + s[:, 1] + s[:, 2]) / 3.0
+    return p.owned(name)
+
+
+class OutputFields:
+    def __init__(self, job, scene, ctx):
+        from .io.snapshots import SnapshotWriter
+        from .jobfile import dump_toml
+        self.job, self.scene, self.ctx = job, scene, ctx
+        out = job["output"]
+        self.run_dir = os.path.abspath(out["path"])
+        names = [f for f in out["fields"] if f != "id"]
+        if scene.material == "elastic":
+            names = [f for f in names if f != "e"]
+        self.names = [f for f in names if f in ("e", "p") or f in FIELDS]
+        mat = {k: v for k, v in job["material"].items()}
+        meta = {"job": dump_toml(job), "parameters": {"material": mat, "numerics": job["numerics"]},
+                "scene": scene.name}
+        self.writer = SnapshotWriter(ctx.comm, self.run_dir, scene.dim, scene.n_global, meta,
+                                     precision=out["precision"], xdmf=out["xdmf"])
+        self.ckpt_interval = out["checkpoint_interval"]
+        self.next_ckpt = self.ckpt_interval if self.ckpt_interval > 0 else float("inf")
+        self.log_bytes = []
+
+    def write(self, sim, p):
+        fields = {}
+        for name in self.names:
+            if name in ("e", "p") or p.has(name):
+                fields[name] = derived_field(name, p, self.job, self.scene)
+        info = self.writer.write(sim.step, sim.t, sim.dt, p.owned("id"), fields)
+        self.log_bytes.append((sim.step, info["bytes"], info["seconds"]))
+        sim.log.info(f"snapshot step {sim.step} t = {sim.t:.6g} s: {info['bytes'] / 1e6:.2f} MB "
+                     f"in {info['seconds']:.3f} s ({info['bytes'] / 1e6 / max(info['seconds'], 1e-9):.1f} MB/s)")
+        if sim.t >= self.next_ckpt:
+            self.checkpoint(sim)
+            self.next_ckpt += self.ckpt_interval
+
+    # -- checkpoint / restart -------------------------------------------------
+    def checkpoint(self, sim):
+        from .io.restart import write_checkpoint
+        p = sim.p
+        names = [f for f in dict.fromkeys([*sim.fields, *CHECKPOINT_EXTRA]) if p.has(f)]
+        fields = {f: p.owned(f) for f in names if f != "id"}
+        state = {"t": sim.t, "step": sim.step, "dt": sim.dt, "dt0": sim.dt0, "gamma": sim.gamma}
+        write_checkpoint(self.ctx.comm, os.path.join(self.run_dir, "checkpoints"), sim.step,
+                         sim.t, sim.dt, p.owned("id"), fields,
+                         decomposition=sim.decomp.to_dict(), state=state, keep=2)
+
+    def restore(self, sim, path):
+        from .io.restart import read_checkpoint
+        meta, ids, fields = read_checkpoint(self.ctx.comm, path)
+        p = sim.p
+        p.keep_owned(np.zeros(p.n_owned, dtype=bool))
+        data = {"id": ids, **{k: v for k, v in fields.items() if p.has(k)}}
+        p.append_owned(data)
+        st = meta["state"]
+        sim.t, sim.step, sim.dt, sim.gamma = st["t"], st["step"], st["dt"], st["gamma"]
+        sim.restored_dt0 = st["dt0"]
+        if meta.get("same_layout"):
+            sim.decomp = type(sim.decomp).from_dict(meta["decomposition"])
+        else:
+            sim.decomp.compute(self.ctx, p.owned("x"), p.owned("id"))
+        sim.halo.decomposition = sim.decomp
+        sim.halo.migrate(p)
+
+    # -- end of run -------------------------------------------------------------
+    def finish(self, sim, summary, history):
+        if self.ctx.rank != 0:
+            return
+        summary = dict(summary, snapshots=[{"step": s, "bytes": b, "seconds": t}
+                                           for s, b, t in self.log_bytes])
+        with open(os.path.join(self.run_dir, "summary.json"), "w") as fh:
+            json.dump(summary, fh, indent=2, default=float)
+        if history:
+            keys = list(history[0])
+            with open(os.path.join(self.run_dir, "history.csv"), "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=keys)
+                w.writeheader()
+                w.writerows(history)

@@ -1,0 +1,62 @@
+"""Point-to-point transfer of packed particle rows (numpy byte buffers, no pickling).
+
+A message to one rank holds, for each field in a fixed order, the selected
+rows of that field as one contiguous block; the receiver knows the fields and
+the row count, so it can unpack without any header.
+"""
+from __future__ import annotations
+
+import numpy as np
+from mpi4py import MPI
+
+
+def alltoall_counts(comm, send_counts):
+    """Row counts each rank will receive from each other rank, [size] int64."""
+    send = np.ascontiguousarray(send_counts, dtype=np.int64)
+    recv = np.empty_like(send)
+    comm.Alltoall(send, recv)
+    return recv
+
+
+def row_nbytes(p, fields):
+    """Bytes per particle row for ``fields`` of Particles ``p``."""
+    return sum(p.buffer(f).dtype.itemsize * int(np.prod(p.shape_of(f), dtype=np.int64))
+               for f in fields)
+
+
+def grow(buf, nbytes):
+    """A uint8 buffer of at least nbytes, reusing ``buf`` when it is big enough."""
+    if buf is None or buf.size < nbytes:
+        return np.empty(max(nbytes, 2 * (0 if buf is None else buf.size)), dtype=np.uint8)
+    return buf
+
+
+def pack_into(buf, arrays):
+    """Write arrays (each [rows, ...]) back to back into uint8 buf; return bytes used."""
+    off = 0
+    for a in arrays:
+        b = np.ascontiguousarray(a).reshape(-1).view(np.uint8)
+        buf[off: off + b.size] = b
+        off += b.size
+    return off
+
+
+def unpack_into(buf, targets):
+    """Fill target arrays (each [rows, ...], in pack order) from uint8 buf."""
+    off = 0
+    for t in targets:
+        nb = t.dtype.itemsize * t.size
+        t[...] = buf[off: off + nb].view(t.dtype).reshape(t.shape)
+        off += nb
+    return off
+
+
+def post(comm, sends, recvs, tag):
+    """Irecv every (src, buf) in recvs and Isend every (dest, buf) in sends."""
+    reqs = [comm.Irecv([b, MPI.BYTE], source=src, tag=tag) for src, b in recvs]
+    reqs += [comm.Isend([b, MPI.BYTE], dest=dst, tag=tag) for dst, b in sends]
+    return reqs
+
+
+def waitall(reqs):
+    MPI.Request.Waitall(reqs)

@@ -1,0 +1,102 @@
+"""Material stages: adapters from particle fields to the material kernels.
+
+Each stage offers ``update(p)`` (dsigma_h/dt and the total stress sigma of
+the owned particles from their L), ``after_stage(p)`` (guards applied after
+each integrator stage) and the speeds the time step needs. Kernels are
+imported lazily so a scene compiles only its own material.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class ElasticStage:
+    """Isotropic linear elasticity, Jaumann rate (verification material)."""
+
+    def __init__(self, mat):
+        from ..scenes.elastic_pulse import elastic_moduli
+        self.K, self.G = elastic_moduli(mat)
+        self.rho_ref = mat["rho"]
+        self.counts = {}
+
+    def update(self, p):
+        from ..materials.elastic import elastic_rates
+        elastic_rates(p.owned("sigma_h"), p.owned("L"), self.K, self.G, p.owned("dsigma_h"))
+        p.owned("sigma")[...] = p.owned("sigma_h")
+
+    def after_stage(self, p):
+        pass
+
+    def wave_speed(self, p):
+        rho = p.owned("rho")
+        rmin = rho.min() if len(rho) else self.rho_ref
+        return float(np.sqrt((self.K + 4.0 * self.G / 3.0) / rmin))
+
+    def stiffness_rate(self, p):
+        return 0.0
+
+    def viscosity(self, p):
+        return 0.0
+
+
+class GranularStage:
+    """Hypoplastic frictional stress + Bagnold collisional stress (SPEC 3)."""
+
+    def __init__(self, mat):
+        from ..materials.params import pack
+        self.mat = mat
+        self.prm = pack(mat)
+        self.rho_s = mat["rho_s"]
+        # Void-ratio caps (SPEC 3.5): e <= e_max, and e >= e_min (counted).
+        self.rho_min = mat["rho_s"] / (1.0 + mat["e_max"])
+        self.rho_max = mat["rho_s"] / (1.0 + mat["e_min"])
+        self.counts = {"tension_cutoff": 0, "cap_e_max": 0, "cap_e_min": 0}
+
+    def update(self, p):
+        from ..materials.unified import constitutive_update
+        constitutive_update(p.owned("sigma_h"), p.owned("L"), p.owned("rho"), self.rho_s,
+                            self.prm, p.owned("dsigma_h"), p.owned("sigma"))
+
+    def after_stage(self, p):
+        from ..materials.hypoplastic import apply_tension_cutoff
+        self.counts["tension_cutoff"] += int(apply_tension_cutoff(
+            p.owned("sigma_h"), self.mat["p_tol"], self.mat["p_seed"]))
+        rho = p.owned("rho")
+        lo = rho < self.rho_min
+        hi = rho > self.rho_max
+        if lo.any():
+            self.counts["cap_e_max"] += int(lo.sum())
+            rho[lo] = self.rho_min
+        if hi.any():
+            self.counts["cap_e_min"] += int(hi.sum())
+            rho[hi] = self.rho_max
+
+    def wave_speed(self, p):
+        from ..materials.unified import p_wave_speed_bound
+        if p.n_owned == 0:
+            return 0.0
+        return float(p_wave_speed_bound(p.owned("sigma_h"), p.owned("rho"), self.prm))
+
+    def stiffness_rate(self, p):
+        """max_k |c_k| ||D||: the stress ODE's explicit limit (SPEC 3.5)."""
+        from ..materials.unified import max_stiffness_rate
+        if p.n_owned == 0:
+            return 0.0
+        return float(max_stiffness_rate(p.owned("L"), self.prm))
+
+    def viscosity(self, p):
+        """max kinematic Bagnold viscosity nu = 2 k_v sqrt(J2) / rho (m^2/s)."""
+        if p.n_owned == 0 or not self.mat["bagnold"]:
+            return 0.0
+        L = p.owned("L")
+        D = 0.5 * (L + np.transpose(L, (0, 2, 1)))
+        tr = np.trace(D, axis1=1, axis2=2)
+        Ds = D - tr[:, None, None] * np.eye(3) / 3.0
+        J2 = 0.5 * np.einsum("nij,nij->n", Ds, Ds)
+        return float(np.max(2.0 * self.mat["k_v"] * np.sqrt(J2) / p.owned("rho")))
+
+
+def make_stage(scene, mat):
+    if scene.material == "elastic":
+        return ElasticStage(mat)
+    return GranularStage(mat)

@@ -1,0 +1,56 @@
+"""What a scene declares: its box, its particles and which stages it needs.
+
+A scene module exposes ``setup(job) -> Scene``. The scene never builds all
+particles on one rank: ``generate(id_lo, id_hi)`` returns the particles with
+global ids in ``[id_lo, id_hi)`` from a closed-form lattice, so every rank
+builds its own contiguous id block and the decomposition then moves them
+to their spatial owners (DESIGN property 1).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from ..domain import Domain
+
+
+@dataclass
+class Scene:
+    name: str
+    dim: int
+    domain: Domain
+    n_global: int
+    h: float                                  # smoothing length, m
+    dx: float                                 # initial spacing, m
+    fields: list                              # particle fields to allocate
+    evolved: list                             # fields the integrator advances
+    generate: Callable[[int, int], dict]      # (id_lo, id_hi) -> {field: array}
+    material: str                             # "granular" | "elastic"
+    momentum: bool                            # solve eq. 21?
+    gravity: np.ndarray                       # [dim] m/s^2
+    imposed_velocity: Optional[Callable] = None   # (x[n,dim], t) -> v[n,dim]
+    velocity_gradient: Optional[Callable] = None  # t -> L (3,3), imposed scenes
+    walls: object = None                      # wall description (scenes with walls)
+    recorder: object = None                   # per-step scene diagnostics (optional)
+    info: dict = field(default_factory=dict)  # scene facts for the log / summary
+
+
+def lattice_block(id_lo, id_hi, counts, origin, dx):
+    """Positions of ids [id_lo, id_hi) of a Cartesian lattice.
+
+    counts: particles per axis; id = ((i0 * n1) + i1) * n2 + i2 (row-major),
+    position = origin + (index + 1/2) dx.
+    """
+    ids = np.arange(id_lo, id_hi, dtype=np.int64)
+    idx = np.array(np.unravel_index(ids, tuple(int(c) for c in counts))).T  # [n, dim]
+    x = np.asarray(origin, dtype=np.float64) + (idx + 0.5) * dx
+    return ids, x
+
+
+def cells_along(length, dx, what):
+    n = int(round(length / dx))
+    if n < 1 or abs(n * dx - length) > 1e-9 * max(length, dx):
+        raise ValueError(f"{what} = {length} m is not a whole number of particle spacings dx = {dx} m")
+    return n

@@ -1,0 +1,225 @@
+"""The run: job -> particles on every rank -> step loop -> output.
+
+The step is a recipe (DESIGN.md property 4):
+
+    scheme(evaluate, after_stage)      # predictor-corrector / Heun, 2 evaluations
+    halo.migrate()                     # particles to their spatial owner
+    dt = global_min(local_dt)          # one reduction, with the guard flags
+    output / checkpoint if due
+
+MPI is reached only through ``parallel`` (context, decomposition, exchange,
+reductions) and ``io`` objects; this module never imports mpi4py.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import time
+
+import numpy as np
+
+from . import __version__
+from .integrators import evolved_fields, get_scheme
+from .particles import Particles
+from .physics.constitutive import make_stage
+from .physics.rates import RateEvaluator
+from .scenes import setup_scene
+from .timestep import StabilityError, check_fixed_dt, check_wave_speed, local_dt
+from .outputs import OutputFields
+from .guards import check_state
+
+
+class _SignalFlag:
+    """SIGTERM / SIGUSR1 -> checkpoint at the next step boundary, exit 0."""
+
+    def __init__(self):
+        self.raised = 0
+        for s in (signal.SIGTERM, signal.SIGUSR1):
+            try:
+                signal.signal(s, self._handler)
+            except (ValueError, OSError):   # not in the main thread
+                pass
+
+    def _handler(self, signum, frame):
+        self.raised = signum
+
+
+def build_particles(ctx, scene):
+    """Each rank generates only its own contiguous id block (no scatter)."""
+    N = scene.n_global
+    lo = (N * ctx.rank) // ctx.size
+    hi = (N * (ctx.rank + 1)) // ctx.size
+    p = Particles(scene.dim, scene.fields, capacity=max(16, 2 * (hi - lo)))
+    if hi > lo:
+        p.append_owned(scene.generate(lo, hi))
+    return p
+
+
+class Simulation:
+    """Holds the pieces of one run; ``run()`` is the loop."""
+
+    def __init__(self, job, ctx, log):
+        from .parallel.decomposition import RCB
+        from .parallel.exchange import Halo
+        from .parallel.reductions import Reducer
+
+        self.job, self.ctx, self.log = job, ctx, log
+        self.num = job["numerics"]
+        self.scene = scene = setup_scene(job)
+        self.reducer = Reducer(ctx)
+        self.p = build_particles(ctx, scene)
+        self.decomp = RCB(scene.domain, ctx.size)
+        self.decomp.compute(ctx, self.p.owned("x"), self.p.owned("id"))
+        self.halo = Halo(ctx, scene.domain, self.decomp, 2.0 * scene.h)
+        self.halo.migrate(self.p)
+        self.stage = make_stage(scene, job["material"])
+        self.evaluate = RateEvaluator(scene, self.num, self.stage, self.halo)
+        self.scheme = get_scheme(self.num["integrator"])
+        self.fields = evolved_fields(self.p, scene.evolved)
+        self.t, self.step, self.dt = 0.0, 0, 0.0
+        self.gamma = 0.0                       # imposed shear strain, element scenes
+        self.out = OutputFields(job, scene, ctx)
+        self.signals = _SignalFlag()
+        self.history = []
+
+    # -- stages ---------------------------------------------------------------
+    def _evaluate(self, t):
+        self.evaluate(self.p, t)
+
+    def _after_stage(self, t):
+        self.stage.after_stage(self.p)
+
+    # -- time step --------------------------------------------------------------
+    def _global_dt(self, extra_flags=()):
+        """One reduction: min dt and max of the guard flags, consistent on all ranks."""
+        dt_loc, rule, info = local_dt(self.p, self.scene, self.num, self.stage)
+        c_state = info.get("c_state", 0.0)
+        vec = np.array([-dt_loc, c_state, *extra_flags], dtype=np.float64)
+        red = self.reducer.max(vec)
+        dt = -red[0]
+        if self.scene.momentum:
+            check_wave_speed(self.num, red[1])
+        if not math.isfinite(dt):
+            dt = self.job["time"]["t_end"] / 100.0
+        check_fixed_dt(self.num, dt)
+        if self.num["dt"] > 0:
+            dt = self.num["dt"]
+        self.dt_rule = rule
+        return dt, red[2:]
+
+    # -- loop -----------------------------------------------------------------
+    def run(self):
+        job, ctx, log = self.job, self.ctx, self.log
+        t_end = job["time"]["t_end"]
+        max_steps = job["time"]["max_steps"] or 2 ** 62
+        out_dt = job["output"]["interval"]
+        n_global = self.reducer.global_count(self.p.n_owned)
+        if n_global != self.scene.n_global:
+            raise StabilityError(f"built {n_global} particles, expected {self.scene.n_global}")
+        from .info import environment
+        log.header(job, n_global, ctx.size, environment())
+        # Initial rates for the first time step.
+        self._evaluate(self.t)
+        self.dt, _ = self._global_dt()
+        self.dt0 = self.dt
+        next_out = 0.0
+        self.out.write(self, self.p)
+        next_out += out_dt
+        wall0 = time.perf_counter()
+        steps0 = self.step
+        last_progress = wall0
+        status = "completed"
+        while self.t < t_end * (1 - 1e-12) and self.step < max_steps:
+            dt = min(self.dt, t_end - self.t)
+            L0 = self._shear_rate(self.t)
+            self.scheme(self.p, self.fields, dt, self.t, self._evaluate, self._after_stage)
+            self.gamma += 0.5 * dt * (L0 + self._shear_rate(self.t + dt))
+            self.t += dt
+            self.step += 1
+            self.halo.migrate(self.p)
+            bad = check_state(self.p, self.scene, job, self.step)
+            self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
+            if flags[0] > 0:
+                if bad is not None:
+                    log.error(f"[rank {ctx.rank}] {bad}")
+                raise StabilityError(f"instability guard tripped at step {self.step}, "
+                                     f"t = {self.t:.6g} s; last good snapshot kept in "
+                                     f"{self.out.run_dir}")
+            if self.dt < self.num["dt_floor_ratio"] * self.dt0:
+                raise StabilityError(self._dt_floor_message())
+            self._record()
+            if self.t >= next_out * (1 - 1e-12) or self.t >= t_end * (1 - 1e-12):
+                n_now = self.reducer.global_count(self.p.n_owned)
+                if n_now != n_global:
+                    raise StabilityError(f"particle count changed: {n_now} != {n_global}")
+                self.out.write(self, self.p)
+                next_out += out_dt * max(1, math.floor((self.t - next_out) / out_dt) + 1)
+            now = time.perf_counter()
+            if now - last_progress > job["output"]["progress_interval"]:
+                last_progress = now
+                rate = n_global * (self.step - steps0) / max(now - wall0, 1e-9)
+                log.progress(self.step, self.t, self.dt, t_end, now - wall0, rate)
+            if flags[1] > 0:
+                status = f"stopped by signal {int(flags[1])}"
+                break
+        wall = time.perf_counter() - wall0
+        self.out.checkpoint(self)
+        summary = self._summary(wall, n_global, status)
+        self.out.finish(self, summary, self.history)
+        log.info(f"{status}: {self.step} steps, t = {self.t:.6g} s, wall {wall:.2f} s, "
+                 f"{summary['particle_steps_per_s']:.3g} particle-steps/s")
+        return summary
+
+    def _shear_rate(self, t):
+        L = self.scene.velocity_gradient
+        return float(L(t)[0, 2]) if L is not None else 0.0
+
+    def _record(self):
+        rec = self.scene.recorder
+        if rec is not None:
+            row = rec(self, self.p, self.reducer)
+            if row is not None and self.ctx.rank == 0:
+                self.history.append(row)
+
+    def _dt_floor_message(self):
+        return (f"time step {self.dt:.3g} s fell below {self.num['dt_floor_ratio']:g} of its "
+                f"initial value {self.dt0:.3g} s at step {self.step} (rule: {self.dt_rule}); "
+                f"see the guard report for the limiting particle")
+
+    def _summary(self, wall, n_global, status):
+        counts = {k: int(self.reducer.sum(v)) for k, v in self.stage.counts.items()}
+        return {
+            "scene": self.scene.name, "status": status, "steps": self.step, "t": self.t,
+            "dt_last": self.dt, "ranks": self.ctx.size, "particles": n_global,
+            "wall_time_s": wall, "mpigran_version": __version__,
+            "particle_steps_per_s": n_global * self.step / max(wall, 1e-9),
+            "renorm_fallback_last": int(self.reducer.sum(self.evaluate.n_fallback)),
+            "guard_counts": counts,
+            "phase_seconds": {k: float(v) for k, v in self.evaluate.timers.items()},
+            "scene_info": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
+                           for k, v in self.scene.info.items()},
+        }
+
+
+def run_job(job, restart=None, quiet=False, log_file=None):
+    """Entry point of ``mpigran run`` (every rank calls it)."""
+    from .log import Log
+    from .parallel.context import ParallelContext
+    from .parallel.errors import abort_on_error
+
+    ctx = ParallelContext.world()
+    log = Log(ctx.rank, quiet=quiet, file=log_file)
+    stopped = None
+    with abort_on_error(ctx):
+        try:
+            sim = Simulation(job, ctx, log)
+            if restart:
+                sim.out.restore(sim, restart)
+            return sim.run()
+        except StabilityError as e:
+            # Raised on every rank together (decided on reduced values): a clean stop.
+            stopped = e
+    log.error(f"mpigran: run stopped: {stopped}")
+    raise SystemExit(3)

@@ -1,0 +1,69 @@
+"""Time-step rules (SPEC 3.5 and paper eq. 30).
+
+Momentum scenes:
+    dt = chi * min( sqrt(h / max|a|), h / c_eff ),   dt <= C_visc h^2 / nu_max
+with c_eff = max(c, c_state) when ``numerics.c_from_state`` (c_state bounds
+the hypoplastic P-wave speed from the tangent stiffness); otherwise a state
+that needs more than the job's c stops with a message naming the c needed.
+Imposed-velocity scenes carry no waves:
+    dt = min( dgamma_max / ||L||, C_s / (max_k |c_k| ||D||) ).
+Every rank computes its local limit; the caller reduces the minimum.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .particles import GRANULAR
+
+
+class StabilityError(RuntimeError):
+    """The run cannot continue safely; the message says why and what is needed."""
+
+
+def local_dt(p, scene, num, stage):
+    """Local candidate (dt, limiting rule) from the rates of the last evaluation."""
+    h = scene.h
+    inf = math.inf
+    if p.n_owned == 0:
+        return inf, "empty", {}
+    if not scene.momentum:
+        L = p.owned("L")
+        normL = float(np.sqrt(np.max(np.einsum("nij,nij->n", L, L)))) if len(L) else 0.0
+        cand = {"strain_increment": num["dgamma_max"] / normL if normL > 0 else inf}
+        stiff = stage.stiffness_rate(p)
+        cand["stress_ode"] = num["c_s"] / stiff if stiff > 0 else inf
+        rule = min(cand, key=cand.get)
+        return cand[rule], rule, {}
+    dv = p.owned("dv")
+    gran = p.owned("kind") == GRANULAR
+    amax = float(np.sqrt(np.max(np.einsum("nd,nd->n", dv[gran], dv[gran])))) if gran.any() else 0.0
+    c_state = stage.wave_speed(p)
+    c = num["c"]
+    c_eff = max(c, c_state) if num["c_from_state"] else c
+    cand = {
+        "acceleration": num["chi"] * math.sqrt(h / amax) if amax > 0 else inf,
+        "sound_speed": num["chi"] * h / c_eff,
+    }
+    nu = stage.viscosity(p)
+    if nu > 0:
+        cand["viscosity"] = num["visc_C"] * h * h / nu
+    rule = min(cand, key=cand.get)
+    return cand[rule], rule, {"a_max": amax, "c_state": c_state, "c_eff": c_eff}
+
+
+def check_wave_speed(num, c_state_global):
+    """Stop if the job's c is below the state's signal speed and may not be raised."""
+    if not num["c_from_state"] and c_state_global > num["c"]:
+        raise StabilityError(
+            f"[numerics] c = {num['c']:g} m/s is below the material's signal speed "
+            f"{c_state_global:.4g} m/s: set numerics.c >= {c_state_global:.4g} "
+            f"or numerics.c_from_state = true")
+
+
+def check_fixed_dt(num, dt_needed):
+    if num["dt"] > 0 and num["dt"] > dt_needed:
+        raise StabilityError(
+            f"[numerics] dt = {num['dt']:g} s exceeds the stable step {dt_needed:.4g} s "
+            f"the current state requires: set numerics.dt <= {dt_needed:.4g} or 0 (adaptive)")
