@@ -73,7 +73,11 @@ def _cmd_element(args):
     if job is None:
         return EXIT_JOB_ERROR
     from .element.driver import run_element
-    run_element(job, args.csv)
+    out = run_element(job, args.csv)
+    if isinstance(out, dict):   # report the scalar results (the full path is in the CSV)
+        for key, v in out.items():
+            if isinstance(v, (int, float, str)):
+                _say(f"{key} = {v:.6g}" if isinstance(v, float) else f"{key} = {v}")
     return 0
 
 

@@ -24,7 +24,8 @@ class Log:
 
     ``quiet`` silences the terminal (stdout) but not the file; warnings and
     errors always reach stderr. ``file`` is a path (opened for append) or an
-    open text file. Ranks other than 0 discard everything.
+    open text file. Ranks other than 0 discard everything except
+    ``error(..., all_ranks=True)``.
     """
 
     def __init__(self, rank, quiet=False, file=None, stream=None):
@@ -54,8 +55,13 @@ class Log:
     def warn(self, text):
         self._emit(f"warning: {text}", sys.stderr)
 
-    def error(self, text):
-        self._emit(f"error: {text}", sys.stderr)
+    def error(self, text, all_ranks=False):
+        """Rank 0 only by default (collective errors print once); ``all_ranks=True`` for an
+        error only this rank knows about (it goes to stderr; the file is rank 0's)."""
+        if all_ranks and self.rank != 0:
+            print(f"error: {text}", file=sys.stderr, flush=True)
+        else:
+            self._emit(f"error: {text}", sys.stderr)
 
     def header(self, job, nparticles, nranks, env_info):
         """Provenance and job summary at the start of a run (env_info: mpigran.info.environment())."""

@@ -7,8 +7,9 @@ relative 1e-9 so that floor() round-off can never put two particles closer
 than ``radius`` two cells apart.
 
 ``find_pairs`` returns a HALF list: each unordered pair {i, j} with
-|x_i - x_j| < radius exactly once, at least one of them owned and the owned
-one (the smaller row) in ``pi``; ghost-ghost pairs are never listed. Pairs
+|x_i - x_j| < radius exactly once, at least one of them owned and an owned
+one in ``pi`` (pi < n_owned; for owned-owned pairs either order may come);
+ghost-ghost pairs are never listed. Pairs
 come grouped by ``pi`` in cell order, so with cell-ordered owned rows
 (``cell_order``) the pair passes walk memory nearly sequentially.
 
@@ -35,97 +36,125 @@ class NeighbourGridError(RuntimeError):
 
 
 @njit(cache=True, fastmath=False)
-def _cell_index(x, n, lo, inv_cell, ncell, cell):
-    """Flat cell index per row; x [row, dim], ncell [dim] int64, cell [row] out."""
+def _cell_key(x, n_owned, lo, inv_cell, ncell, key):
+    """Sort key per row: 2 * flat cell index + (1 if ghost); x [row, dim], key [row] out.
+
+    Owned rows of a cell come before its ghosts, so the pair loop can take
+    the ghosts of a cell alone.
+    """
     dim = x.shape[1]
-    for i in range(n):
+    for i in range(x.shape[0]):
         c = 0
         for a in range(dim):
             k = np.int64((x[i, a] - lo[a]) * inv_cell)
             if k >= ncell[a]:       # the max-coordinate row by round-off
                 k = ncell[a] - 1
             c = c * ncell[a] + k
-        cell[i] = c
+        key[i] = 2 * c + (1 if i >= n_owned else 0)
 
 
 @njit(cache=True, fastmath=False)
-def _counting_sort(cell, n, n_cells, start, sorted_rows):
-    """start[c]:start[c+1] of sorted_rows = rows in cell c (stable). start [n_cells + 1]."""
-    for c in range(n_cells + 1):
+def _counting_sort(key, n_keys, start, sorted_rows):
+    """start[k]:start[k+1] of sorted_rows = rows with key k (stable). start [n_keys + 1]."""
+    n = key.shape[0]
+    for c in range(n_keys + 1):
         start[c] = 0
     for i in range(n):
-        start[cell[i] + 1] += 1
-    for c in range(n_cells):
+        start[key[i] + 1] += 1
+    for c in range(n_keys):
         start[c + 1] += start[c]
-    # fill using start as a running cursor, then shift back
-    for i in range(n):
-        c = cell[i]
+    for i in range(n):          # start as a running cursor, shifted back below
+        c = key[i]
         sorted_rows[start[c]] = i
         start[c] += 1
-    for c in range(n_cells, 0, -1):
+    for c in range(n_keys, 0, -1):
         start[c] = start[c - 1]
     start[0] = 0
 
 
 @njit(cache=True, fastmath=False)
-def _pairs(x, n_owned, r2max, ncell, cell, start, sorted_rows, pi, pj):
+def _pairs(x, r2max, ncell, start, sorted_rows, xs, pi, pj):
     """Half-list pairs, owned rows visited in cell order; returns the pair count.
 
-    Writes at most len(pi) pairs; if more exist it keeps counting so the
-    caller can grow the buffers and call again.
+    For an owned row: later owned rows of its own cell and all its ghosts,
+    all rows of the 13 (3-D; 4 in 2-D) "forward" neighbour cells, and only
+    the ghosts of the "backward" ones (owned pairs there are found from the
+    other side). Writes at most len(pi) pairs; if more exist it keeps
+    counting so the caller can grow the buffers and call again.
     """
     dim = x.shape[1]
     cap = pi.shape[0]
+    n = sorted_rows.shape[0]
+    for s in range(n):              # positions in sorted order: contiguous reads
+        for a in range(dim):
+            xs[s, a] = x[sorted_rows[s], a]
+    nx, ny, nz = ncell[0], ncell[1], ncell[2]
     npair = 0
-    n_total = x.shape[0]
-    nx = ncell[0]
-    ny = ncell[1]
-    nz = ncell[2] if dim == 3 else 1
-    for s in range(n_total):
-        i = sorted_rows[s]
-        if i >= n_owned:
-            continue
-        c = cell[i]
-        # decompose the flat index (row-major over dims)
-        if dim == 2:
-            cx = c // ny
-            cy = c - cx * ny
-            cz = 0
-        else:
-            cx = c // (ny * nz)
-            rem = c - cx * ny * nz
-            cy = rem // nz
-            cz = rem - cy * nz
-        for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for az in range(max(cz - 1, 0), min(cz + 2, nz)):
-                    cc = (ax * ny + ay) * nz + az
-                    for t in range(start[cc], start[cc + 1]):
-                        j = sorted_rows[t]
-                        # owned-owned once (i < j); owned-ghost from the owned side
-                        if j <= i:
+    for cx in range(nx):
+        for cy in range(ny):
+            for cz in range(nz):
+                c = (cx * ny + cy) * nz + cz
+                for s in range(start[2 * c], start[2 * c + 1]):
+                    i = sorted_rows[s]
+                    for ox in range(-1, 2):
+                        ax = cx + ox
+                        if ax < 0 or ax >= nx:
                             continue
-                        r2 = 0.0
-                        for a in range(dim):
-                            d = x[i, a] - x[j, a]
-                            r2 += d * d
-                        if r2 < r2max:
-                            if npair < cap:
-                                pi[npair] = i
-                                pj[npair] = j
-                            npair += 1
+                        for oy in range(-1, 2):
+                            ay = cy + oy
+                            if ay < 0 or ay >= ny:
+                                continue
+                            for oz in range(-1, 2):
+                                az = cz + oz
+                                if az < 0 or az >= nz:
+                                    continue
+                                code = (ox * 3 + oy) * 3 + oz   # < 0 backward, > 0 forward
+                                cc = (ax * ny + ay) * nz + az
+                                if code == 0:
+                                    t0 = s + 1
+                                elif code > 0:
+                                    t0 = start[2 * cc]
+                                else:
+                                    t0 = start[2 * cc + 1]
+                                for t in range(t0, start[2 * cc + 2]):
+                                    r2 = 0.0
+                                    for a in range(dim):
+                                        d = xs[s, a] - xs[t, a]
+                                        r2 += d * d
+                                    if r2 < r2max:
+                                        if npair < cap:
+                                            pi[npair] = i
+                                            pj[npair] = sorted_rows[t]
+                                        npair += 1
     return npair
 
 
+@njit(cache=True, fastmath=False)
+def _bbox(x, lo, hi):
+    """Bounding box into lo, hi [dim]; returns the first row with a non-finite coordinate or -1."""
+    dim = x.shape[1]
+    for a in range(dim):
+        lo[a] = np.inf
+        hi[a] = -np.inf
+    for i in range(x.shape[0]):
+        for a in range(dim):
+            xa = x[i, a]
+            if not np.isfinite(xa):
+                return i
+            lo[a] = min(lo[a], xa)
+            hi[a] = max(hi[a], xa)
+    return -1
+
+
 def _grid(x, n_owned, radius):
-    """Bounding box, cells per axis and the size guard (Python: cheap, O(n) numpy)."""
+    """Bounding box, cells per axis and the size guard."""
     n, dim = x.shape
-    if not np.all(np.isfinite(x)):
-        row = int(np.flatnonzero(~np.all(np.isfinite(x), axis=1))[0])
+    lo = np.empty(dim)
+    hi = np.empty(dim)
+    bad = _bbox(x, lo, hi)
+    if bad >= 0:
         raise NeighbourGridError(
-            f"non-finite position at row {row}: {x[row].tolist()}", row, x[row])
-    lo = x.min(axis=0)
-    hi = x.max(axis=0)
+            f"non-finite position at row {bad}: {x[bad].tolist()}", bad, x[bad])
     cell_edge = radius * CELL_GROW
     ncell_f = np.floor((hi - lo) / cell_edge) + 1.0       # float: no overflow
     cap = max(4 * n, MIN_CELL_CAP)
@@ -147,25 +176,27 @@ class PairFinder:
 
     def __init__(self, dim: int, pair_capacity: int = 1024):
         self.dim = dim
-        self._cell = np.zeros(0, dtype=np.int64)
+        self._key = np.zeros(0, dtype=np.int64)
         self._sorted = np.zeros(0, dtype=np.int64)
+        self._xs = np.zeros((0, dim), dtype=np.float64)
         self._start = np.zeros(0, dtype=np.int64)
         self._pi = np.zeros(pair_capacity, dtype=np.int32)
         self._pj = np.zeros(pair_capacity, dtype=np.int32)
 
     def _sort(self, x, n_owned, radius):
-        n = x.shape[0]
+        n, dim = x.shape
         lo, inv_cell, ncell = _grid(x, n_owned, radius)
-        n_cells = int(np.prod(ncell))
-        if self._cell.shape[0] < n:
-            self._cell = np.zeros(2 * n, dtype=np.int64)
+        n_keys = 2 * int(np.prod(ncell))
+        if self._key.shape[0] < n:
+            self._key = np.zeros(2 * n, dtype=np.int64)
             self._sorted = np.zeros(2 * n, dtype=np.int64)
-        if self._start.shape[0] < n_cells + 1:
-            self._start = np.zeros(2 * n_cells + 1, dtype=np.int64)
-        cell, srt = self._cell[:n], self._sorted[:n]
-        _cell_index(x, n, lo, inv_cell, ncell, cell)
-        _counting_sort(cell, n, n_cells, self._start, srt)
-        return ncell, cell, srt
+            self._xs = np.zeros((2 * n, dim), dtype=np.float64)
+        if self._start.shape[0] < n_keys + 1:
+            self._start = np.zeros(2 * n_keys + 1, dtype=np.int64)
+        key, srt = self._key[:n], self._sorted[:n]
+        _cell_key(x, n_owned, lo, inv_cell, ncell, key)
+        _counting_sort(key, n_keys, self._start, srt)
+        return ncell, srt
 
     def find(self, x, n_owned, radius):
         """(pi, pj) int32 views of the internal buffers (valid until the next call).
@@ -178,14 +209,15 @@ class PairFinder:
             return self._pi[:0], self._pj[:0]
         if n >= 2**31:
             raise ValueError("PairFinder: int32 pair indices need fewer than 2^31 rows")
-        ncell, cell, srt = self._sort(x, n_owned, radius)
+        ncell, srt = self._sort(x, n_owned, radius)
         r2 = float(radius) ** 2
-        npair = _pairs(x, n_owned, r2, ncell, cell, self._start, srt, self._pi, self._pj)
+        args = (x, r2, ncell, self._start, srt, self._xs[:n])
+        npair = _pairs(*args, self._pi, self._pj)
         if npair > self._pi.shape[0]:
             cap = int(npair * 1.25) + 16
             self._pi = np.zeros(cap, dtype=np.int32)
             self._pj = np.zeros(cap, dtype=np.int32)
-            npair = _pairs(x, n_owned, r2, ncell, cell, self._start, srt, self._pi, self._pj)
+            npair = _pairs(*args, self._pi, self._pj)
         return self._pi[:npair], self._pj[:npair]
 
     def cell_order(self, x_owned, radius):
@@ -194,7 +226,7 @@ class PairFinder:
         n = x.shape[0]
         if n == 0:
             return np.zeros(0, dtype=np.int64)
-        _, _, srt = self._sort(x, n, radius)
+        _, srt = self._sort(x, n, radius)
         return srt.copy()
 
 

@@ -55,6 +55,7 @@ FIELDS = {
     "sigma_h0": (lambda d: (6,), np.float64, "Pa, sigma_h at start of step"),
     "x_ref":   (_vec, np.float64, "m, reference position (walls: position at t=0)"),
     "nfallback": (lambda d: (), np.int8, "1 where renormalisation fell back"),
+    "sigma_v": (lambda d: (6,), np.float64, "Pa, collisional stress (diagnostic output)"),
 }
 
 

@@ -78,7 +78,8 @@ class Simulation:
         self.evaluate = RateEvaluator(scene, self.num, self.stage, self.halo)
         self.scheme = get_scheme(self.num["integrator"])
         self.fields = evolved_fields(self.p, scene.evolved)
-        self.t, self.step, self.dt = 0.0, 0, 0.0
+        self.t, self.step, self.dt = scene.t_start, 0, 0.0
+        self.events = sorted(scene.events, key=lambda e: e[0])
         self.gamma = 0.0                       # imposed shear strain, element scenes
         self.out = OutputFields(job, scene, ctx)
         self.signals = _SignalFlag()
@@ -143,7 +144,7 @@ class Simulation:
             self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
             if flags[0] > 0:
                 if bad is not None:
-                    log.error(f"[rank {ctx.rank}] {bad}")
+                    log.error(f"[rank {ctx.rank}] {bad}", all_ranks=True)
                 raise StabilityError(f"instability guard tripped at step {self.step}, "
                                      f"t = {self.t:.6g} s; last good snapshot kept in "
                                      f"{self.out.run_dir}")

@@ -22,10 +22,10 @@ def brute(x, n_owned, radius):
 def check(x, n_owned, radius, pf=None):
     pi, pj = (pf.find(x, n_owned, radius) if pf else find_pairs(x, n_owned, radius))
     assert pi.dtype == np.int32 and pj.dtype == np.int32
-    got = list(zip(pi.tolist(), pj.tolist()))
+    assert np.all(pi < n_owned)            # the owned one first
+    assert np.all(pi != pj)
+    got = [(min(i, j), max(i, j)) for i, j in zip(pi.tolist(), pj.tolist())]
     assert len(got) == len(set(got)), "a pair is listed twice"
-    assert all(i < n_owned for i, _ in got)
-    assert all(i < j for i, j in got)    # owned-owned once; ghosts have larger rows
     assert set(got) == brute(x, n_owned, radius)
     return len(got)
 

@@ -198,3 +198,47 @@ def run_element(job: dict, csv_path=None) -> dict:
     out["csv"] = csv_path
     out["result"] = res
     return out
+
+
+def plot_element(res: dict, scene: dict, material: dict, path_prefix: str):
+    """tau-gamma, p-q with the critical (failure) line and, for annular shear,
+    log-log stress vs shear rate with a fitted slope. Returns written files
+    (empty if matplotlib is missing)."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("plot_element: matplotlib not installed, no plots written")
+        return []
+    from .stationary import stationary_state
+    files = []
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    ax[0].plot(res["gamma"], res["sigma"][:, 4] / 1e3, label="total")
+    ax[0].plot(res["gamma"], res["sigma_h"][:, 4] / 1e3, "--", label="frictional")
+    ax[0].set(xlabel="gamma", ylabel="sigma_xz (kPa)")
+    ax[0].legend()
+    m = stationary_state(material)["q_over_p"]
+    ax[1].plot(res["p"] / 1e3, res["q"] / 1e3)
+    pm = np.array([0.0, res["p"].max() / 1e3])
+    ax[1].plot(pm, m * pm, "k:", label=f"critical state q = {m:.3f} p")
+    ax[1].set(xlabel="p (kPa)", ylabel="q (kPa)")
+    ax[1].legend()
+    fig.tight_layout()
+    files.append(path_prefix + "_tau_gamma_pq.png")
+    fig.savefig(files[-1], dpi=120)
+    plt.close(fig)
+    if scene["kind"] == "annular_shear":
+        rate = np.array([loading.shear_rate(scene, t) for t in res["t"]])
+        ok = (rate > rate[0]) & (res["sigma"][:, 4] > 0)
+        fig, a = plt.subplots(figsize=(4.5, 3.6))
+        a.loglog(rate / 2, res["sigma"][:, 4], ".", label="sigma_xz")
+        if ok.sum() > 2:
+            k = np.polyfit(np.log(rate[ok]), np.log(res["sigma"][ok, 4]), 1)[0]
+            a.set_title(f"ramp slope {k:.3f}")
+        a.set(xlabel="j (1/s)", ylabel="sigma_xz (Pa)")
+        fig.tight_layout()
+        files.append(path_prefix + "_stress_rate.png")
+        fig.savefig(files[-1], dpi=120)
+        plt.close(fig)
+    return files

@@ -86,8 +86,9 @@ class Run:
 
 
 def snapshot_files(run_dir):
-    """Complete snapshot files of a run folder, in name (= step) order."""
-    paths = glob.glob(os.path.join(run_dir, "snapshots", "snap_*.h5"))
+    """Complete snapshot files of a run folder (or its snapshots/ folder), in step order."""
+    sub = os.path.join(run_dir, "snapshots")
+    paths = glob.glob(os.path.join(sub if os.path.isdir(sub) else run_dir, "snap_*.h5"))
     return sorted(p for p in paths if _SNAP_RE.match(os.path.basename(p)))
 
 

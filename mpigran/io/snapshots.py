@@ -8,7 +8,11 @@ rank) leaves earlier snapshots and ``run.xdmf`` intact.
 Row r of every dataset is the particle with global id r (ids are dense,
 DESIGN property 7). Each rank sorts its rows by id and selects the union of
 the contiguous id runs it owns as one hyperslab, so every dataset is a single
-collective H5Dwrite per rank: no gather to rank 0, no global sort.
+collective H5Dwrite per rank: no gather to rank 0, no global sort. HDF5
+(1.10) builds a union of k hyperslabs in O(k^2), so when some rank owns
+more than ``max_runs`` runs (ids scattered by migration) the rows are first
+exchanged (one Alltoallv per field) so that rank r holds the contiguous ids
+[N r / P, N (r+1) / P) and writes them as one slab.
 """
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ import time
 import h5py
 import numpy as np
 from h5py import h5fd, h5p, h5s
+from mpi4py import MPI
 
 from ..particles import VOIGT
 from . import xdmf as _xdmf
@@ -91,6 +96,44 @@ def write_rows(dset, starts, lengths, data, dxpl):
     dset.id.write(mspace, fspace, data, dxpl=dxpl)
 
 
+def block_bounds(n_global, size):
+    """Contiguous id blocks [b[r], b[r+1]) of an even split over ``size`` ranks."""
+    return np.array([n_global * r // size for r in range(size + 1)], dtype=np.int64)
+
+
+def to_id_blocks(comm, sorted_ids, arrays, n_global):
+    """Send id-sorted rows to their block owner -> (ids, arrays) covering this rank's block.
+
+    ``sorted_ids`` [n] ascending; ``arrays`` list of [n, ...] in the same order.
+    Destination ranks are monotone in id, so each destination's rows are one slice.
+    """
+    size, rank = comm.Get_size(), comm.Get_rank()
+    bounds = block_bounds(n_global, size)
+    cuts = np.searchsorted(sorted_ids, bounds)  # [size + 1] row index of each block start
+    send = np.diff(cuts).astype(np.int64)  # [size] rows to each rank
+    recv = np.empty(size, np.int64)
+    comm.Alltoall(send, recv)
+    sdisp = np.concatenate(([0], np.cumsum(send)[:-1]))
+    rdisp = np.concatenate(([0], np.cumsum(recv)[:-1]))
+    n_in = int(recv.sum())
+    out = []
+    for arr in [sorted_ids, *arrays]:
+        arr = np.ascontiguousarray(arr)
+        row = arr.dtype.itemsize * int(np.prod(arr.shape[1:], dtype=np.int64))
+        rtype = MPI.BYTE.Create_contiguous(row).Commit()  # counts in rows, not bytes
+        buf = np.empty((n_in, *arr.shape[1:]), dtype=arr.dtype)
+        comm.Alltoallv([arr, (send, sdisp), rtype], [buf, (recv, rdisp), rtype])
+        rtype.Free()
+        out.append(buf)
+    ids = out[0]
+    order = np.argsort(ids, kind="stable")  # local: each source's part is already sorted
+    ids = ids[order]
+    lo, hi = bounds[rank], bounds[rank + 1]
+    if ids.shape[0] != hi - lo or (ids.shape[0] and (ids[0] != lo or ids[-1] != hi - 1)):
+        raise ValueError(f"rank {rank}: ids are not a permutation of 0..{n_global - 1}")
+    return ids, [a[order] for a in out[1:]]
+
+
 def prepare_field(name, arr, dim, precision):
     """Array as stored: Voigt -> 3x3, floats cast to the output precision."""
     arr = np.asarray(arr)
@@ -110,7 +153,7 @@ class SnapshotWriter:
     """
 
     def __init__(self, comm, run_dir, dim, n_global, meta: dict | None = None,
-                 precision="float64", xdmf=True):
+                 precision="float64", xdmf=True, max_runs=1024):
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim}")
         if precision not in ("float32", "float64"):
@@ -122,6 +165,7 @@ class SnapshotWriter:
         self.n_global = int(n_global)
         self.precision = np.dtype(precision)
         self.meta = dict(meta or {})
+        self.max_runs = int(max_runs)
         self.index = None
         if comm.Get_rank() == 0:
             os.makedirs(self.snap_dir, exist_ok=True)
@@ -157,6 +201,7 @@ class SnapshotWriter:
                              f"once each (got {n_sum} rows, {comm.allreduce(bad)} ranks out of range)")
         order = np.argsort(ids, kind="stable")
         starts, lengths = id_runs(ids[order])
+        exchange = comm.allreduce(starts.shape[0], op=MPI.MAX) > self.max_runs
 
         stored = {"id": ids}
         for name, arr in fields.items():
@@ -176,15 +221,19 @@ class SnapshotWriter:
         if ref != (names, shapes, dtypes):
             raise ValueError(f"snapshot {step}: ranks disagree on fields/shapes/dtypes")
 
+        rows = [stored[k][order] for k in names]  # [n_owned, ...] sorted by id
+        if exchange:
+            sid, rows = to_id_blocks(comm, ids[order], rows, self.n_global)
+            starts, lengths = id_runs(sid)
         final = os.path.join(self.snap_dir, snapshot_name(step))
         tmp = os.path.join(self.snap_dir, "." + snapshot_name(step) + ".tmp")
         dxpl = collective_dxpl()
         with h5py.File(tmp, "w", driver="mpio", comm=comm) as f:
             write_attrs(f, self._file_attrs(step, t, dt))
-            for k in names:
+            for k, data in zip(names, rows):
                 d = f.create_dataset(k, shape=(self.n_global, *shapes[k]), dtype=stored[k].dtype)
                 d.attrs["unit"] = UNITS.get(k, "")
-                write_rows(d, starts, lengths, stored[k][order], dxpl)
+                write_rows(d, starts, lengths, data, dxpl)
         comm.Barrier()  # every rank has closed the file
         nbytes = 0
         if comm.Get_rank() == 0:
@@ -194,4 +243,5 @@ class SnapshotWriter:
                 self.index.add_file(final)
                 self.index.write()
         nbytes = comm.bcast(nbytes, root=0)
-        return {"path": final, "bytes": int(nbytes), "seconds": time.perf_counter() - t0}
+        return {"path": final, "bytes": int(nbytes), "seconds": time.perf_counter() - t0,
+                "exchanged": bool(exchange)}

@@ -102,7 +102,7 @@ class Checker:
     def unknown(self, section, key, table, hint=""):
         self.fail(section, key, "unknown key" + (hint or _suggest(key, table)))
 
-    def section(self, section, given, table, base=None):
+    def section(self, section, given, table, base=None, missing_hint=""):
         """Check ``given`` against ``table``; fill from ``base`` (preset) then defaults.
 
         Returns a dict of every key of ``table``: REQUIRED keys must be given
@@ -115,7 +115,7 @@ class Checker:
             elif base is not None and key in base:
                 out[key] = self.value(section, key, spec, base[key])
             elif spec.default is REQUIRED:
-                self.fail(section, key, "missing required key")
+                self.fail(section, key, "missing required key" + missing_hint)
             elif isinstance(spec.default, list):
                 out[key] = list(spec.default)
             else:
@@ -191,7 +191,9 @@ def _material(chk, d):
         if key not in table and key not in MATERIAL_COMMON:
             chk.fail("material", key, f"key does not apply to model '{model}'")
     out = {"preset": preset, "model": model}
-    out.update(chk.section("material", given, table, base={k: v for k, v in base.items() if k in table}))
+    hint = "" if preset is not None or model == "elastic" else " (give it, or a preset)"
+    out.update(chk.section("material", given, table, base={k: v for k, v in base.items() if k in table},
+                           missing_hint=hint))
     return out
 
 
@@ -263,5 +265,7 @@ def resolve(d, name, stem):
     _derive(chk, job, stem)
     _consistency(chk, job)
     job = {s: job[s] for s in SECTION_ORDER}
+    for s, table in job.items():   # every DERIVED key must have been resolved above
+        assert not any(v is DERIVED for v in table.values()), f"unresolved derived key in [{s}]"
     job["_warnings"] = chk.warnings
     return job

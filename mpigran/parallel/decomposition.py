@@ -5,7 +5,8 @@ set, sorted by global id first, so the boxes depend only on the particle set,
 never on how it was distributed over the ranks (determinism requirement).
 A region holding k ranks is split into floor(k/2) and ceil(k/2) ranks at the
 matching weighted fraction, along the longest axis of its particles' extent
-(lowest axis index on ties). Along a cut axis particles are ordered by
+(lowest axis index on ties; if exact coordinate ties on that axis make the
+target split impossible, the next-longest axis that allows it). Along a cut axis particles are ordered by
 (coordinate, id); a cut lies strictly between two distinct coordinates, so
 boxes are half-open [lo, hi) and every point has exactly one owner.
 Outer faces: ±inf on non-periodic axes, the domain's [lo, hi) on periodic ones.
@@ -86,15 +87,23 @@ def rcb_boxes(x, ids, weights, parts, domain):
             span = xi.max(axis=0) - xi.min(axis=0)
         else:                                          # empty region: longest finite side
             span = np.where(np.isfinite(hi - lo), hi - lo, 0.0)
-        ax = int(np.argmax(span))
-        srt = np.lexsort((ids[idx], xi[:, ax]))
+        # Longest axis first; if exact coordinate ties there block the target
+        # split, the next-longest axis that reaches it (else the closest one).
+        best = None
+        for ax in np.argsort(-span, kind="stable"):
+            srt = np.lexsort((ids[idx], xi[:, ax]))
+            xs = xi[srt, ax]
+            if w is None:
+                jt = _split_count_equal(len(idx), k1, k)
+            else:
+                jt = _split_count_weighted(w[idx[srt]], k1 / k)
+            j = _separable_j(xs, jt)
+            if best is None or abs(j - jt) < best[0]:
+                best = (abs(j - jt), int(ax), srt, xs, j)
+            if j == jt:
+                break
+        _, ax, srt, xs, j = best
         idx = idx[srt]
-        xs = x[idx, ax]
-        if w is None:
-            j = _split_count_equal(len(idx), k1, k)
-        else:
-            j = _split_count_weighted(w[idx], k1 / k)
-        j = _separable_j(xs, j)
         c = _cut_value(xs, j, lo[ax], hi[ax])
         hl, lr = hi.copy(), lo.copy()
         hl[ax] = c

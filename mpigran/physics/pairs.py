@@ -57,7 +57,116 @@ def pair_kernel(x, pi, pj, h, dim, out=None):
 
 
 @njit(cache=True, fastmath=False)
-def pass1(pi, pj, gradw, x, v, m, rho, n_owned, A, Lt, G):
+def _volumes(m, rho, vol):
+    for i in range(m.shape[0]):
+        vol[i] = m[i] / rho[i]
+
+
+@njit(cache=True, fastmath=False)
+def _pass1_2d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
+    # Row i's sums are kept in registers while consecutive pairs share pi
+    # (the half list is grouped by pi) and flushed with += when i changes.
+    A[:] = 0.0
+    Lt[:] = 0.0
+    G[:] = 0.0
+    npair = pi.shape[0]
+    cur = -1
+    a00 = a01 = a10 = a11 = 0.0
+    l00 = l01 = l10 = l11 = 0.0
+    g00 = g01 = g10 = g11 = 0.0
+    for k in range(npair + 1):
+        i = pi[k] if k < npair else -2
+        if i != cur:
+            if cur >= 0:
+                A[cur, 0, 0] += a00; A[cur, 0, 1] += a01
+                A[cur, 1, 0] += a10; A[cur, 1, 1] += a11
+                Lt[cur, 0, 0] += l00; Lt[cur, 0, 1] += l01
+                Lt[cur, 1, 0] += l10; Lt[cur, 1, 1] += l11
+                G[cur, 0, 0] += g00; G[cur, 0, 1] += g01
+                G[cur, 1, 0] += g10; G[cur, 1, 1] += g11
+            if k == npair:
+                break
+            cur = i
+            a00 = a01 = a10 = a11 = 0.0
+            l00 = l01 = l10 = l11 = 0.0
+            g00 = g01 = g10 = g11 = 0.0
+        j = pj[k]
+        gx = gradw[k, 0]
+        gz = gradw[k, 1]
+        dx0 = x[j, 0] - x[i, 0]
+        dx1 = x[j, 1] - x[i, 1]
+        dv0 = v[j, 0] - v[i, 0]
+        dv1 = v[j, 1] - v[i, 1]
+        # tensor products shared by the i and j updates
+        p00 = dx0 * gx; p01 = dx0 * gz; p10 = dx1 * gx; p11 = dx1 * gz
+        q00 = dv0 * gx; q01 = dv0 * gz; q10 = dv1 * gx; q11 = dv1 * gz
+        vj = vol[j]
+        mj = m[j]
+        a00 += vj * p00; a01 += vj * p01; a10 += vj * p10; a11 += vj * p11
+        l00 += vj * q00; l01 += vj * q01; l10 += vj * q10; l11 += vj * q11
+        g00 -= mj * q00; g01 -= mj * q01; g10 -= mj * q10; g11 -= mj * q11
+        if j < n_owned:
+            vi = vol[i]
+            mi = m[i]
+            A[j, 0, 0] += vi * p00; A[j, 0, 1] += vi * p01
+            A[j, 1, 0] += vi * p10; A[j, 1, 1] += vi * p11
+            Lt[j, 0, 0] += vi * q00; Lt[j, 0, 1] += vi * q01
+            Lt[j, 1, 0] += vi * q10; Lt[j, 1, 1] += vi * q11
+            G[j, 0, 0] -= mi * q00; G[j, 0, 1] -= mi * q01
+            G[j, 1, 0] -= mi * q10; G[j, 1, 1] -= mi * q11
+
+
+@njit(cache=True, fastmath=False)
+def _pass1_3d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
+    # same scheme as _pass1_2d with small local accumulators
+    A[:] = 0.0
+    Lt[:] = 0.0
+    G[:] = 0.0
+    npair = pi.shape[0]
+    ai = np.zeros((3, 3))
+    li = np.zeros((3, 3))
+    gi = np.zeros((3, 3))
+    p = np.empty((3, 3))
+    q = np.empty((3, 3))
+    cur = -1
+    for k in range(npair + 1):
+        i = pi[k] if k < npair else -2
+        if i != cur:
+            if cur >= 0:
+                for a in range(3):
+                    for b in range(3):
+                        A[cur, a, b] += ai[a, b]
+                        Lt[cur, a, b] += li[a, b]
+                        G[cur, a, b] += gi[a, b]
+            if k == npair:
+                break
+            cur = i
+            ai[:] = 0.0
+            li[:] = 0.0
+            gi[:] = 0.0
+        j = pj[k]
+        vj = vol[j]
+        mj = m[j]
+        for a in range(3):
+            dxa = x[j, a] - x[i, a]
+            dva = v[j, a] - v[i, a]
+            for b in range(3):
+                p[a, b] = dxa * gradw[k, b]
+                q[a, b] = dva * gradw[k, b]
+                ai[a, b] += vj * p[a, b]
+                li[a, b] += vj * q[a, b]
+                gi[a, b] -= mj * q[a, b]
+        if j < n_owned:
+            vi = vol[i]
+            mi = m[i]
+            for a in range(3):
+                for b in range(3):
+                    A[j, a, b] += vi * p[a, b]
+                    Lt[j, a, b] += vi * q[a, b]
+                    G[j, a, b] -= mi * q[a, b]
+
+
+def pass1(pi, pj, gradw, x, v, m, rho, n_owned, A, Lt, G, vol=None):
     """One pass accumulating, per owned particle (uncorrected gradient),
 
         A_i  = sum_j V_j (x_j - x_i) (x) grad_i W_ij      [n_owned, dim, dim]
@@ -65,30 +174,14 @@ def pass1(pi, pj, gradw, x, v, m, rho, n_owned, A, Lt, G):
         G_i  = sum_j m_j (v_i - v_j) (x) grad_i W_ij      (eq. 20 before M)
 
     with V_j = m_j / rho_j. For the j side all three tensors keep their sign
-    (both factors flip), only the weight becomes V_i or m_i.
+    (both factors flip), only the weight becomes V_i or m_i. A, Lt, G are
+    zeroed inside; ``vol`` [row] is optional scratch for V.
     """
-    dim = x.shape[1]
-    A[:] = 0.0
-    Lt[:] = 0.0
-    G[:] = 0.0
-    for k in range(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        vol_i = m[i] / rho[i]
-        vol_j = m[j] / rho[j]
-        own_j = j < n_owned
-        for a in range(dim):
-            dx = x[j, a] - x[i, a]
-            dv = v[j, a] - v[i, a]
-            for b in range(dim):
-                g = gradw[k, b]
-                A[i, a, b] += vol_j * dx * g
-                Lt[i, a, b] += vol_j * dv * g
-                G[i, a, b] -= m[j] * dv * g
-                if own_j:
-                    A[j, a, b] += vol_i * dx * g
-                    Lt[j, a, b] += vol_i * dv * g
-                    G[j, a, b] -= m[i] * dv * g
+    if vol is None or vol.shape[0] < m.shape[0]:
+        vol = np.empty(m.shape[0])
+    _volumes(m, rho, vol)
+    kern = _pass1_2d if x.shape[1] == 2 else _pass1_3d
+    kern(pi, pj, gradw, x, v, m, vol, int(n_owned), A, Lt, G)
 
 
 @njit(cache=True, fastmath=False)
@@ -116,37 +209,80 @@ def finish_pass1(Lt, G, M, L33, drho):
 
 
 @njit(cache=True, fastmath=False)
-def _momentum(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned, vidx, dv):
-    dim = x.shape[1]
+def _viscosity(x, v, rho, i, j, dim, c, h, alpha, beta, eps_h2):
+    """Monaghan Pi_ij (SPEC section 2): only for approaching pairs (v_ij . x_ij < 0)."""
+    vx = 0.0
+    r2 = 0.0
+    for a in range(dim):
+        dxa = x[i, a] - x[j, a]
+        vx += (v[i, a] - v[j, a]) * dxa
+        r2 += dxa * dxa
+    if vx >= 0.0:
+        return 0.0
+    mu = h * vx / (r2 + eps_h2)
+    return (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
+
+
+@njit(cache=True, fastmath=False)
+def _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned, dv):
+    # 2-D plane strain: (x, z) components use sigma_xx, sigma_xz, sigma_zz
+    # (Voigt 0, 4, 2). Row i's sum stays in registers while pi repeats.
     dv[:] = 0.0
     eps_h2 = 0.01 * h * h
-    si = np.empty((3, 3))      # sigma_i / rho_i^2 + sigma_j / rho_j^2 (dim x dim block)
+    npair = pi.shape[0]
+    cur = -1
+    f0i = f1i = 0.0
+    sxx = sxz = szz = 0.0
+    for k in range(npair + 1):
+        i = pi[k] if k < npair else -2
+        if i != cur:
+            if cur >= 0:
+                dv[cur, 0] += f0i
+                dv[cur, 1] += f1i
+            if k == npair:
+                break
+            cur = i
+            f0i = f1i = 0.0
+            ri2 = 1.0 / (rho[i] * rho[i])
+            sxx = sigma[i, 0] * ri2
+            sxz = sigma[i, 4] * ri2
+            szz = sigma[i, 2] * ri2
+        j = pj[k]
+        pij = _viscosity(x, v, rho, i, j, 2, c, h, alpha, beta, eps_h2)
+        rj2 = 1.0 / (rho[j] * rho[j])
+        txx = sxx + sigma[j, 0] * rj2 - pij
+        txz = sxz + sigma[j, 4] * rj2
+        tzz = szz + sigma[j, 2] * rj2 - pij
+        gx = gradw[k, 0]
+        gz = gradw[k, 1]
+        f0 = txx * gx + txz * gz
+        f1 = txz * gx + tzz * gz
+        mj = m[j]
+        f0i += mj * f0
+        f1i += mj * f1
+        if j < n_owned:     # antisymmetric uncorrected gradient: momentum exact
+            dv[j, 0] -= m[i] * f0
+            dv[j, 1] -= m[i] * f1
+
+
+@njit(cache=True, fastmath=False)
+def _momentum_3d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned, vidx, dv):
+    dv[:] = 0.0
+    eps_h2 = 0.01 * h * h
+    t = np.empty((3, 3))      # sigma_i / rho_i^2 + sigma_j / rho_j^2 - Pi_ij I
     for k in range(pi.shape[0]):
         i = pi[k]
         j = pj[k]
-        # Monaghan artificial viscosity Pi_ij (SPEC section 2), only when approaching
-        vx = 0.0
-        r2 = 0.0
-        for a in range(dim):
-            dxa = x[i, a] - x[j, a]
-            vx += (v[i, a] - v[j, a]) * dxa
-            r2 += dxa * dxa
-        pij = 0.0
-        if vx < 0.0:
-            mu = h * vx / (r2 + eps_h2)
-            pij = (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
+        pij = _viscosity(x, v, rho, i, j, 3, c, h, alpha, beta, eps_h2)
         ri2 = 1.0 / (rho[i] * rho[i])
         rj2 = 1.0 / (rho[j] * rho[j])
-        for a in range(dim):
-            for b in range(dim):
+        for a in range(3):
+            for b in range(3):
                 q = vidx[a, b]
-                si[a, b] = sigma[i, q] * ri2 + sigma[j, q] * rj2
-            si[a, a] -= pij
-        # eq. 21 with the uncorrected antisymmetric gradient: momentum exact
-        for a in range(dim):
-            f = 0.0
-            for b in range(dim):
-                f += si[a, b] * gradw[k, b]
+                t[a, b] = sigma[i, q] * ri2 + sigma[j, q] * rj2
+            t[a, a] -= pij
+        for a in range(3):
+            f = t[a, 0] * gradw[k, 0] + t[a, 1] * gradw[k, 1] + t[a, 2] * gradw[k, 2]
             dv[i, a] += m[j] * f
             if j < n_owned:
                 dv[j, a] -= m[i] * f
@@ -155,13 +291,15 @@ def _momentum(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned, vi
 def momentum(pi, pj, gradw, x, v, m, rho, sigma_voigt, c, h, alpha, beta, n_owned, dv):
     """Acceleration dv [n_owned, dim] of eq. 21 without gravity (added by the caller).
 
-    sigma_voigt [row, 6] is the total stress (owned and ghost rows), Pa,
-    tension positive; c the numerical sound speed (m/s) in Pi_ij; alpha,
-    beta the Monaghan coefficients. In 2-D only sigma_xx, sigma_xz, sigma_zz
-    enter.
+    Uses the uncorrected antisymmetric gradient, so sum_i m_i dv_i = 0 to
+    round-off when all rows are owned. sigma_voigt [row, 6] is the total
+    stress (owned and ghost rows), Pa, tension positive; c the numerical
+    sound speed (m/s) in Pi_ij; alpha, beta the Monaghan coefficients
+    (Pi_ij = (-alpha c mu_ij + beta mu_ij^2)/rho_bar, mu_ij carrying the h).
+    In 2-D only sigma_xx, sigma_xz, sigma_zz enter. dv is zeroed inside.
     """
-    dim = x.shape[1]
-    ax = _AXES[dim]
-    vidx = _VOIGT_OF[np.ix_(ax, ax)].copy()
-    _momentum(pi, pj, gradw, x, v, m, rho, sigma_voigt, float(c), float(h),
-              float(alpha), float(beta), int(n_owned), vidx, dv)
+    args = (float(c), float(h), float(alpha), float(beta), int(n_owned))
+    if x.shape[1] == 2:
+        _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma_voigt, *args, dv)
+    else:
+        _momentum_3d(pi, pj, gradw, x, v, m, rho, sigma_voigt, *args, _VOIGT_OF, dv)

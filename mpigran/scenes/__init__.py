@@ -8,6 +8,10 @@ SCENES = {
     "elastic_pulse": "mpigran.scenes.elastic_pulse",
     "simple_shear": "mpigran.scenes.element",
     "annular_shear": "mpigran.scenes.element",
+    "column": "mpigran.scenes.layer",
+    "incline": "mpigran.scenes.layer",
+    "collapse": "mpigran.scenes.collapse",
+    "drum": "mpigran.scenes.drum",
 }
 
 

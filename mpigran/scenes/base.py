@@ -34,6 +34,8 @@ class Scene:
     velocity_gradient: Optional[Callable] = None  # t -> L (3,3), imposed scenes
     walls: object = None                      # wall description (scenes with walls)
     recorder: object = None                   # per-step scene diagnostics (optional)
+    t_start: float = 0.0                      # s, simulation start (settling before 0)
+    events: list = field(default_factory=list)    # [(t, fn(sim, p))] one-off actions
     info: dict = field(default_factory=dict)  # scene facts for the log / summary
 
 

@@ -23,6 +23,10 @@ def test_open_run_folder(run2d):
     assert [s.attrs["step"] for s in run] == [0, 10, 20]
 
 
+def test_open_snapshots_folder(run2d):
+    assert mpigran.open_run(run2d / "snapshots").steps.tolist() == [0, 10, 20]
+
+
 def test_open_single_file(run2d):
     run = mpigran.open_run(run2d / "snapshots" / "snap_00000010.h5")
     assert len(run) == 1 and run.steps.tolist() == [10]

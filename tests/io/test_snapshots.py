@@ -67,3 +67,8 @@ def test_three_rank_3d_run_float64(run3d):
     assert len(names) == 2
     for k, name in enumerate(names):
         assert _check_file(run3d / "snapshots" / name, 3, 500, "float64", 10 * k, 0.1 * k) == 3
+
+
+def test_missing_particle_raises_on_every_rank(tmp_path):
+    from conftest import run_mpi
+    assert "RAISED-ON-ALL" in run_mpi(2, "bad_rows.py", tmp_path / "bad")

@@ -145,3 +145,14 @@ def test_dump_escapes_strings(minimal, tmp_path):
     odd = tmp_path / 'we"ird\\dir'
     job = load_job(minimal, sets=[f"output.path={odd}"])
     assert tomllib.loads(dump_toml(job))["output"]["path"] == str(odd)
+
+
+def test_material_without_preset_needs_every_constant():
+    d = {"scene": {"kind": "column", "dx": 0.01}, "material": {"e0": 0.9}, "time": {"t_end": 1.0}}
+    with pytest.raises(JobError, match=r"\[material\] key 'c1': missing required key \(give it, or a preset\)"):
+        resolve_dict(d)
+    d["material"] = dict(PRESETS["table1"], e0=0.85)           # the same values spelled out
+    spelled = resolve_dict(d)["material"]
+    d["material"] = {"preset": "table1", "e0": 0.85}
+    assert {k: v for k, v in spelled.items() if k != "preset"} == \
+        {k: v for k, v in resolve_dict(d)["material"].items() if k != "preset"}

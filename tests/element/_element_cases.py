@@ -1,6 +1,6 @@
 """SPEC 7 stiff cases at the stress point (shared by the test and the doc table).
 
-Run ``python -m tests.element.stiff_cases`` from the repo root to print the
+Run ``python -m tests.element._element_cases`` from the repo root to print the
 markdown table of docs/stiff_cases.md.
 """
 import time
@@ -11,7 +11,12 @@ from mpigran.element.driver import integrate_point, summary
 from mpigran.element.stationary import stationary_state
 from mpigran.materials.params import material_from_preset
 
-SEED = dict(p_seed=1e-3, p_tol=1e-3)
+SEED = dict(p_seed=1e-3, p_tol=1e-3)   # SPEC 3.5 seed scale for element tests
+SIMPLE = dict(kind="simple_shear", shear_rate=0.01, p0=1e5)
+
+
+def table1(e0, **kw):
+    return material_from_preset("table1", e0=e0, **SEED, **kw)
 GAMMA = 0.3
 
 

@@ -1,0 +1,84 @@
+"""Rotating drum (paper 5.3, SPEC 6.5).
+
+A drum of radius R centred at the origin, filled to ``fill`` (area fraction)
+with particles on concentric rings (a square lattice cut by the circle leaves
+gaps that kick particles, SPEC 6.5), inside ``wall_layers`` rings of wall
+particles. The body settles at rest for ``settle_time``; then the wall turns
+at omega (counter-clockwise in x-z), ramped linearly over ``ramp_time``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..domain import Domain
+from ..particles import GRANULAR, WALL
+from .base import Scene
+from .granular import EVOLVED, FIELDS, bulk_density, default_walls, geostatic_stress, particles
+from .segments import Segments
+
+
+def fill_level(R, fill):
+    """Height z_f (centre at 0) where the circular segment below holds fill x pi R^2."""
+    def area(z):
+        a = math.acos(max(-1.0, min(1.0, -z / R)))     # half-angle from the bottom
+        return R * R * (a - math.sin(a) * math.cos(a))
+    return brentq(lambda z: area(z) - fill * math.pi * R * R, -R, R)
+
+
+def ring_layout(R, dx, nw, z_f):
+    """Rings: list of (radius, half-angle from bottom, count, kind)."""
+    rings = []
+    k = 0
+    while R - (k + 0.5) * dx > 0.25 * dx:
+        r = R - (k + 0.5) * dx
+        a = math.pi if z_f >= r else (math.acos(max(-1.0, -z_f / r)) if z_f > -r else 0.0)
+        n = int(round(2 * a * r / dx))
+        if n > 0:
+            rings.append((r, a, n, GRANULAR))
+        k += 1
+    for k in range(nw):
+        r = R + (k + 0.5) * dx
+        rings.append((r, math.pi, int(round(2 * math.pi * r / dx)), WALL))
+    return rings
+
+
+def setup(job):
+    from ..physics.wall_motion import WallMotion
+    sc, mat = job["scene"], job["material"]
+    dim, dx = sc["dim"], sc["dx"]
+    if dim != 2:
+        raise NotImplementedError("[scene] kind 'drum' is implemented in 2-D only")
+    h = sc["h_over_dx"] * dx
+    R, nw, g = sc["radius"], sc["wall_layers"], sc["g"]
+    if nw * dx < 2.0 * h:
+        raise ValueError(f"[scene] wall_layers = {nw}: the drum wall must be >= 2h = {2 * h:g} m thick")
+    rho = bulk_density(mat)
+    z_f = fill_level(R, sc["fill"])
+    segs = Segments()
+    for i, (r, a, n, kind) in enumerate(ring_layout(R, dx, nw, z_f)):
+        def make(local, r=r, a=a, n=n, kind=kind):
+            ang = -a + (local + 0.5) * (2 * a / n)             # angle from the bottom
+            x = np.stack([r * np.sin(ang), -r * np.cos(ang)], axis=1)
+            sig = None
+            if kind == GRANULAR:
+                sig = geostatic_stress(z_f - x[:, 1], rho, g, 0.5, mat["p_seed"])
+            d = particles(x, kind, rho, dx, dim, sig)
+            d["m"][:] = rho * dx * (2 * a * r / n)            # ring cell area x rho
+            return d
+        segs.add(f"{'granular' if kind == GRANULAR else 'wall'}_{i}", n, make)
+    ext = R + (nw + 3) * dx
+    domain = Domain((-ext, -ext), (ext, ext), (False, False))
+    motion = WallMotion(kind="rotate", velocity=np.zeros(dim), center=np.zeros(dim),
+                        omega=sc["omega"], ramp_time=sc["ramp_time"], start_time=sc["settle_time"])
+    n_gran = sum(n for (_, _, n, k) in ring_layout(R, dx, nw, z_f) if k == GRANULAR)
+    return Scene(
+        name="drum", dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
+        fields=FIELDS, evolved=EVOLVED, generate=segs.generate, material="granular",
+        momentum=True, gravity=np.array([0.0, -g]),
+        walls=default_walls(sc, mat, dx, R, motion),
+        info={"radius": R, "fill_level": z_f, "omega": sc["omega"], "rho0": rho,
+              "n_granular": n_gran, "settle_time": sc["settle_time"]},
+    )

@@ -1,0 +1,56 @@
+"""Pieces shared by the gravity-driven granular scenes (column, incline, collapse, drum)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..particles import GRANULAR, WALL
+
+# Particle fields of a momentum-solving granular scene with walls.
+FIELDS = ["v", "rho", "sigma_h", "sigma", "L", "drho", "dv", "dsigma_h",
+          "x0", "v0", "rho0", "sigma_h0", "x_ref"]
+EVOLVED = ["x", "v", "rho", "sigma_h"]
+
+
+@dataclass
+class Walls:
+    """Walls of a scene: one rigid motion for all wall particles (SPEC 5)."""
+    motion: object          # physics.wall_motion.WallMotion
+    r0: float               # m, repulsion range (~0.8 dx)
+    strength: float         # m^2/s^2, repulsion D (~ g x scene height)
+    p1: int = 12
+    p2: int = 4
+
+
+def bulk_density(mat):
+    """rho = rho_s / (1 + e0) (SPEC 3.4)."""
+    return mat["rho_s"] / (1.0 + mat["e0"])
+
+
+def geostatic_stress(depth, rho, g, K0, p_seed, cos_theta=1.0, tan_shear=0.0):
+    """Voigt stress of a layer at rest: sigma_zz = -rho g cos(theta) depth, sigma_xx = sigma_yy = K0 sigma_zz.
+
+    ``tan_shear`` adds sigma_xz = -tan_shear * sigma_zz (a sheared layer's start).
+    The seed p_seed keeps the surface particles off the absorbing T = 0 (SPEC 3.5).
+    """
+    szz = -rho * g * cos_theta * np.maximum(depth, 0.0)
+    szz = np.minimum(szz, -p_seed)
+    s = np.zeros((len(depth), 6))
+    s[:, 0] = K0 * szz
+    s[:, 1] = K0 * szz
+    s[:, 2] = szz
+    s[:, 4] = -tan_shear * szz
+    return s
+
+
+def particles(x, kind, rho, dx, dim, sigma_h=None):
+    n = len(x)
+    return {"kind": np.full(n, kind, np.int8), "x": x, "x_ref": x.copy(),
+            "v": np.zeros_like(x), "rho": np.full(n, rho), "m": np.full(n, rho * dx ** dim),
+            "sigma_h": np.zeros((n, 6)) if sigma_h is None else sigma_h}
+
+
+def default_walls(sc, mat, dx, height, motion):
+    """SPEC 5 defaults: repulsion range 0.8 dx, strength g x scene height."""
+    return Walls(motion=motion, r0=0.8 * dx, strength=sc["g"] * height)

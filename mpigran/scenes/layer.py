@@ -1,0 +1,63 @@
+"""A granular layer on a no-slip floor, periodic along x: the static column
+(``kind = "column"``) and steady incline flow (``kind = "incline"``, SPEC 6.3).
+
+Gravity is tilted by theta: g = g (sin theta, -cos theta) in (x, z), so the
+slope runs along +x. The floor is ``wall_layers`` rows of fixed dummy
+particles (>= 2h thick) below z = 0; the surface z = H is free.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..domain import Domain
+from ..particles import GRANULAR, WALL
+from .base import Scene, cells_along
+from .granular import EVOLVED, FIELDS, bulk_density, default_walls, geostatic_stress, particles
+from .segments import Segments, lattice
+
+
+def setup(job):
+    from ..physics.wall_motion import WallMotion
+    sc, mat = job["scene"], job["material"]
+    dim, dx = sc["dim"], sc["dx"]
+    if dim != 2:
+        raise NotImplementedError(f"[scene] kind '{sc['kind']}' is implemented in 2-D only")
+    h = sc["h_over_dx"] * dx
+    H = sc["height"]
+    Lx = sc["length"] if sc["kind"] == "incline" else sc["width"]
+    theta = math.radians(sc.get("theta_deg", 0.0))
+    nx = cells_along(Lx, dx, "[scene] length")
+    nz = cells_along(H, dx, "[scene] height")
+    nw = sc["wall_layers"]
+    if nw * dx < 2.0 * h:
+        raise ValueError(f"[scene] wall_layers = {nw}: the floor ({nw * dx:g} m) must be at least "
+                         f"2h = {2 * h:g} m thick")
+    rho = bulk_density(mat)
+    g = sc["g"]
+    segs = Segments()
+
+    def make_layer(local):
+        x = lattice(local, (nx, nz), (0.0, 0.0), dx)
+        sig = geostatic_stress(H - x[:, 1], rho, g, sc["K0"], mat["p_seed"], math.cos(theta))
+        return particles(x, GRANULAR, rho, dx, dim, sig)
+
+    def make_floor(local):
+        x = lattice(local, (nx, nw), (0.0, -nw * dx), dx)
+        return particles(x, WALL, rho, dx, dim)
+
+    segs.add("granular", nx * nz, make_layer)
+    segs.add("floor", nx * nw, make_floor)
+    domain = Domain((0.0, -nw * dx), (Lx, H + 20.0 * H), (True, False))
+    gravity = g * np.array([math.sin(theta), -math.cos(theta)])
+    return Scene(
+        name=sc["kind"], dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
+        fields=FIELDS, evolved=EVOLVED, generate=segs.generate, material="granular",
+        momentum=True, gravity=gravity,
+        walls=default_walls(sc, mat, dx, H, WallMotion(kind="fixed", velocity=np.zeros(dim),
+                                                        center=np.zeros(dim), omega=0.0,
+                                                        ramp_time=0.0, start_time=0.0)),
+        info={"height": H, "length": Lx, "theta_deg": math.degrees(theta), "rho0": rho,
+              "granular_ids": segs.id_range("granular"), "n_granular": nx * nz},
+    )
