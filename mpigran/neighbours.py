@@ -205,6 +205,9 @@ class PairFinder:
         """
         x = np.ascontiguousarray(x, dtype=np.float64)
         n = x.shape[0]
+        if not 0 <= n_owned <= n or not radius > 0.0:
+            raise ValueError(f"PairFinder.find: need 0 <= n_owned ({n_owned}) <= rows ({n}) "
+                             f"and radius ({radius}) > 0")
         if n == 0 or n_owned == 0:
             return self._pi[:0], self._pj[:0]
         if n >= 2**31:

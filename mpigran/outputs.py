@@ -65,7 +65,9 @@ class OutputFields:
         p = sim.p
         names = [f for f in dict.fromkeys([*sim.fields, *CHECKPOINT_EXTRA]) if p.has(f)]
         fields = {f: p.owned(f) for f in names if f != "id"}
-        state = {"t": sim.t, "step": sim.step, "dt": sim.dt, "dt0": sim.dt0, "gamma": sim.gamma}
+        state = {"t": sim.t, "step": sim.step, "dt": sim.dt, "dt0": sim.dt0, "gamma": sim.gamma,
+                 "next_out": sim.next_out, "next_ckpt": self.next_ckpt,
+                 "events_done": len(sim.scene.events) - len(sim.events)}
         write_checkpoint(self.ctx.comm, os.path.join(self.run_dir, "checkpoints"), sim.step,
                          sim.t, sim.dt, p.owned("id"), fields,
                          decomposition=sim.decomp.to_dict(), state=state, keep=2)
@@ -79,7 +81,9 @@ class OutputFields:
         p.append_owned(data)
         st = meta["state"]
         sim.t, sim.step, sim.dt, sim.gamma = st["t"], st["step"], st["dt"], st["gamma"]
-        sim.restored_dt0 = st["dt0"]
+        sim.events = sim.events[st["events_done"]:]
+        self.next_ckpt = st["next_ckpt"]
+        sim.restored = st
         if meta.get("same_layout"):
             sim.decomp = type(sim.decomp).from_dict(meta["decomposition"])
         else:

@@ -84,6 +84,8 @@ class Simulation:
         self.out = OutputFields(job, scene, ctx)
         self.signals = _SignalFlag()
         self.history = []
+        self.restored = None                   # checkpoint state after a restart
+        self.next_out = 0.0
 
     # -- stages ---------------------------------------------------------------
     def _evaluate(self, t):
@@ -121,24 +123,34 @@ class Simulation:
             raise StabilityError(f"built {n_global} particles, expected {self.scene.n_global}")
         from .info import environment
         log.header(job, n_global, ctx.size, environment())
-        # Initial rates for the first time step.
-        self._evaluate(self.t)
-        self.dt, _ = self._global_dt()
-        self.dt0 = self.dt
-        next_out = 0.0
-        self.out.write(self, self.p)
-        next_out += out_dt
+        eps = 1e-9 * out_dt
+        if self.restored is None:
+            # Initial rates for the first time step.
+            self._evaluate(self.t)
+            self.dt, _ = self._global_dt()
+            self.dt0 = self.dt
+            self.out.write(self, self.p)
+            self.next_out = self.t + out_dt
+        else:
+            # Continue exactly: the checkpoint's dt, dt0 and output schedule.
+            st = self.restored
+            self.dt, self.dt0, self.next_out = st["dt"], st["dt0"], st["next_out"]
+            log.info(f"restarted from step {self.step}, t = {self.t:.6g} s")
         wall0 = time.perf_counter()
         steps0 = self.step
         last_progress = wall0
         status = "completed"
-        while self.t < t_end * (1 - 1e-12) and self.step < max_steps:
+        while self.t < t_end - 1e-12 * max(1.0, abs(t_end)) and self.step < max_steps:
             dt = min(self.dt, t_end - self.t)
+            if self.events and self.events[0][0] > self.t:
+                dt = min(dt, self.events[0][0] - self.t)     # land exactly on an event
             L0 = self._shear_rate(self.t)
             self.scheme(self.p, self.fields, dt, self.t, self._evaluate, self._after_stage)
             self.gamma += 0.5 * dt * (L0 + self._shear_rate(self.t + dt))
             self.t += dt
             self.step += 1
+            while self.events and self.t >= self.events[0][0] - 1e-12 * max(1.0, abs(self.t)):
+                self.events.pop(0)[1](self, self.p)
             self.halo.migrate(self.p)
             bad = check_state(self.p, self.scene, job, self.step)
             self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
@@ -151,12 +163,12 @@ class Simulation:
             if self.dt < self.num["dt_floor_ratio"] * self.dt0:
                 raise StabilityError(self._dt_floor_message())
             self._record()
-            if self.t >= next_out * (1 - 1e-12) or self.t >= t_end * (1 - 1e-12):
+            if self.t >= self.next_out - eps or self.t >= t_end - eps:
                 n_now = self.reducer.global_count(self.p.n_owned)
                 if n_now != n_global:
                     raise StabilityError(f"particle count changed: {n_now} != {n_global}")
                 self.out.write(self, self.p)
-                next_out += out_dt * max(1, math.floor((self.t - next_out) / out_dt) + 1)
+                self.next_out += out_dt * max(1, math.floor((self.t - self.next_out) / out_dt) + 1)
             now = time.perf_counter()
             if now - last_progress > job["output"]["progress_interval"]:
                 last_progress = now

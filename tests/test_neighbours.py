@@ -122,3 +122,11 @@ def test_cell_order_is_sorting_permutation(dim):
     pa = brute(x, len(x), radius)
     pb = {tuple(sorted((int(order[i]), int(order[j])))) for i, j in brute(xs, len(x), radius)}
     assert pa == pb
+
+
+def test_bad_arguments():
+    x = np.zeros((5, 2))
+    with pytest.raises(ValueError):
+        find_pairs(x, 6, 0.1)
+    with pytest.raises(ValueError):
+        find_pairs(x, 5, 0.0)

@@ -194,13 +194,16 @@ class SnapshotWriter:
         comm = self.comm
         ids = np.asarray(ids, dtype=np.int64)  # [n_owned]
         n_loc = ids.shape[0]
-        n_sum = comm.allreduce(n_loc)
-        bad = int(n_loc and (ids.min() < 0 or ids.max() >= self.n_global))
-        if comm.allreduce(bad) or n_sum != self.n_global:
-            raise ValueError(f"snapshot {step}: rows must be ids 0..{self.n_global - 1} "
-                             f"once each (got {n_sum} rows, {comm.allreduce(bad)} ranks out of range)")
         order = np.argsort(ids, kind="stable")
-        starts, lengths = id_runs(ids[order])
+        sid = ids[order]
+        # Cheap global check (count, range, local uniqueness, id sum) before any file exists.
+        bad = int(n_loc > 0 and (sid[0] < 0 or sid[-1] >= self.n_global or bool(np.any(np.diff(sid) == 0))))
+        n_sum, bad_sum, id_sum = comm.allreduce(np.array([n_loc, bad, int(sid.sum())], np.int64))
+        n_glob = self.n_global
+        if bad_sum or n_sum != n_glob or id_sum != n_glob * (n_glob - 1) // 2:
+            raise ValueError(f"snapshot {step}: rows must be ids 0..{n_glob - 1} once each "
+                             f"(got {n_sum} rows, {bad_sum} ranks with bad/duplicate ids)")
+        starts, lengths = id_runs(sid)
         exchange = comm.allreduce(starts.shape[0], op=MPI.MAX) > self.max_runs
 
         stored = {"id": ids}

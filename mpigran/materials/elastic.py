@@ -12,43 +12,47 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-# Voigt index -> (row, col), as particles.VOIGT
-_VR = np.array([0, 1, 2, 1, 0, 0], dtype=np.int64)
-_VC = np.array([0, 1, 2, 2, 2, 1], dtype=np.int64)
-_VOIGT_OF = np.array([[0, 5, 4], [5, 1, 3], [4, 3, 2]], dtype=np.int64)
+
+@njit(cache=True, fastmath=False)
+def _component(a, b, D, W, S, trd, lam, G):
+    # 2G D_ab + (K - 2G/3) trD delta_ab  (= 2G D* + K trD I)  + (W S - S W)_ab
+    r = 2.0 * G * D[a, b]
+    if a == b:
+        r += lam * trd
+    for c in range(3):
+        r += W[a, c] * S[c, b] - S[a, c] * W[c, b]
+    return r
 
 
 @njit(cache=True, fastmath=False)
-def _rates(sigma, L, K, G, vr, vc, vof, dsig):
+def elastic_rates(sigma, L, K, G, dsig):
+    """Stress rate dsig [n, 6] (Pa/s) from sigma [n, 6] (Pa) and L [n, 3, 3] (1/s).
+
+    K bulk and G shear modulus in Pa (float64).
+    """
     n = sigma.shape[0]
     D = np.empty((3, 3))
     W = np.empty((3, 3))
     S = np.empty((3, 3))
+    lam = K - 2.0 * G / 3.0
     for i in range(n):
         for a in range(3):
             for b in range(3):
                 D[a, b] = 0.5 * (L[i, a, b] + L[i, b, a])
                 W[a, b] = 0.5 * (L[i, a, b] - L[i, b, a])
-                S[a, b] = sigma[i, vof[a, b]]
+        S[0, 0] = sigma[i, 0]
+        S[1, 1] = sigma[i, 1]
+        S[2, 2] = sigma[i, 2]
+        S[1, 2] = S[2, 1] = sigma[i, 3]
+        S[0, 2] = S[2, 0] = sigma[i, 4]
+        S[0, 1] = S[1, 0] = sigma[i, 5]
         trd = D[0, 0] + D[1, 1] + D[2, 2]
-        lam = K - 2.0 * G / 3.0     # 2G D* + K trD I = 2G D + (K - 2G/3) trD I
-        for q in range(6):
-            a = vr[q]
-            b = vc[q]
-            r = 2.0 * G * D[a, b]
-            if a == b:
-                r += lam * trd
-            for c in range(3):      # Jaumann spin terms (W sigma - sigma W)_ab
-                r += W[a, c] * S[c, b] - S[a, c] * W[c, b]
-            dsig[i, q] = r
-
-
-def elastic_rates(sigma, L, K, G, dsig):
-    """Stress rate dsig [n, 6] (Pa/s) from sigma [n, 6] (Pa) and L [n, 3, 3] (1/s).
-
-    K bulk and G shear modulus in Pa.
-    """
-    _rates(sigma, L, float(K), float(G), _VR, _VC, _VOIGT_OF, dsig)
+        dsig[i, 0] = _component(0, 0, D, W, S, trd, lam, G)
+        dsig[i, 1] = _component(1, 1, D, W, S, trd, lam, G)
+        dsig[i, 2] = _component(2, 2, D, W, S, trd, lam, G)
+        dsig[i, 3] = _component(1, 2, D, W, S, trd, lam, G)
+        dsig[i, 4] = _component(0, 2, D, W, S, trd, lam, G)
+        dsig[i, 5] = _component(0, 1, D, W, S, trd, lam, G)
 
 
 def p_wave_speed(K, G, rho):

@@ -118,52 +118,75 @@ def _pass1_2d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
 
 @njit(cache=True, fastmath=False)
 def _pass1_3d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
-    # same scheme as _pass1_2d with small local accumulators
+    # _pass1_2d written out for 3x3 (register accumulators a, l, c for A, Lt, G;
+    # p, q the shared products (x_j - x_i) (x) gradW, (v_j - v_i) (x) gradW)
     A[:] = 0.0
     Lt[:] = 0.0
     G[:] = 0.0
     npair = pi.shape[0]
-    ai = np.zeros((3, 3))
-    li = np.zeros((3, 3))
-    gi = np.zeros((3, 3))
-    p = np.empty((3, 3))
-    q = np.empty((3, 3))
     cur = -1
+    a00 = a01 = a02 = a10 = a11 = a12 = a20 = a21 = a22 = 0.0
+    l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
+    c00 = c01 = c02 = c10 = c11 = c12 = c20 = c21 = c22 = 0.0
     for k in range(npair + 1):
         i = pi[k] if k < npair else -2
         if i != cur:
             if cur >= 0:
-                for a in range(3):
-                    for b in range(3):
-                        A[cur, a, b] += ai[a, b]
-                        Lt[cur, a, b] += li[a, b]
-                        G[cur, a, b] += gi[a, b]
+                A[cur, 0, 0] += a00; A[cur, 0, 1] += a01; A[cur, 0, 2] += a02
+                A[cur, 1, 0] += a10; A[cur, 1, 1] += a11; A[cur, 1, 2] += a12
+                A[cur, 2, 0] += a20; A[cur, 2, 1] += a21; A[cur, 2, 2] += a22
+                Lt[cur, 0, 0] += l00; Lt[cur, 0, 1] += l01; Lt[cur, 0, 2] += l02
+                Lt[cur, 1, 0] += l10; Lt[cur, 1, 1] += l11; Lt[cur, 1, 2] += l12
+                Lt[cur, 2, 0] += l20; Lt[cur, 2, 1] += l21; Lt[cur, 2, 2] += l22
+                G[cur, 0, 0] += c00; G[cur, 0, 1] += c01; G[cur, 0, 2] += c02
+                G[cur, 1, 0] += c10; G[cur, 1, 1] += c11; G[cur, 1, 2] += c12
+                G[cur, 2, 0] += c20; G[cur, 2, 1] += c21; G[cur, 2, 2] += c22
             if k == npair:
                 break
             cur = i
-            ai[:] = 0.0
-            li[:] = 0.0
-            gi[:] = 0.0
+            a00 = a01 = a02 = a10 = a11 = a12 = a20 = a21 = a22 = 0.0
+            l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
+            c00 = c01 = c02 = c10 = c11 = c12 = c20 = c21 = c22 = 0.0
         j = pj[k]
+        g0 = gradw[k, 0]
+        g1 = gradw[k, 1]
+        g2 = gradw[k, 2]
+        dx0 = x[j, 0] - x[i, 0]
+        dv0 = v[j, 0] - v[i, 0]
+        dx1 = x[j, 1] - x[i, 1]
+        dv1 = v[j, 1] - v[i, 1]
+        dx2 = x[j, 2] - x[i, 2]
+        dv2 = v[j, 2] - v[i, 2]
+        p00 = dx0 * g0; p01 = dx0 * g1; p02 = dx0 * g2
+        q00 = dv0 * g0; q01 = dv0 * g1; q02 = dv0 * g2
+        p10 = dx1 * g0; p11 = dx1 * g1; p12 = dx1 * g2
+        q10 = dv1 * g0; q11 = dv1 * g1; q12 = dv1 * g2
+        p20 = dx2 * g0; p21 = dx2 * g1; p22 = dx2 * g2
+        q20 = dv2 * g0; q21 = dv2 * g1; q22 = dv2 * g2
         vj = vol[j]
         mj = m[j]
-        for a in range(3):
-            dxa = x[j, a] - x[i, a]
-            dva = v[j, a] - v[i, a]
-            for b in range(3):
-                p[a, b] = dxa * gradw[k, b]
-                q[a, b] = dva * gradw[k, b]
-                ai[a, b] += vj * p[a, b]
-                li[a, b] += vj * q[a, b]
-                gi[a, b] -= mj * q[a, b]
+        a00 += vj * p00; a01 += vj * p01; a02 += vj * p02
+        l00 += vj * q00; l01 += vj * q01; l02 += vj * q02
+        c00 -= mj * q00; c01 -= mj * q01; c02 -= mj * q02
+        a10 += vj * p10; a11 += vj * p11; a12 += vj * p12
+        l10 += vj * q10; l11 += vj * q11; l12 += vj * q12
+        c10 -= mj * q10; c11 -= mj * q11; c12 -= mj * q12
+        a20 += vj * p20; a21 += vj * p21; a22 += vj * p22
+        l20 += vj * q20; l21 += vj * q21; l22 += vj * q22
+        c20 -= mj * q20; c21 -= mj * q21; c22 -= mj * q22
         if j < n_owned:
             vi = vol[i]
             mi = m[i]
-            for a in range(3):
-                for b in range(3):
-                    A[j, a, b] += vi * p[a, b]
-                    Lt[j, a, b] += vi * q[a, b]
-                    G[j, a, b] -= mi * q[a, b]
+            A[j, 0, 0] += vi * p00; A[j, 0, 1] += vi * p01; A[j, 0, 2] += vi * p02
+            Lt[j, 0, 0] += vi * q00; Lt[j, 0, 1] += vi * q01; Lt[j, 0, 2] += vi * q02
+            G[j, 0, 0] -= mi * q00; G[j, 0, 1] -= mi * q01; G[j, 0, 2] -= mi * q02
+            A[j, 1, 0] += vi * p10; A[j, 1, 1] += vi * p11; A[j, 1, 2] += vi * p12
+            Lt[j, 1, 0] += vi * q10; Lt[j, 1, 1] += vi * q11; Lt[j, 1, 2] += vi * q12
+            G[j, 1, 0] -= mi * q10; G[j, 1, 1] -= mi * q11; G[j, 1, 2] -= mi * q12
+            A[j, 2, 0] += vi * p20; A[j, 2, 1] += vi * p21; A[j, 2, 2] += vi * p22
+            Lt[j, 2, 0] += vi * q20; Lt[j, 2, 1] += vi * q21; Lt[j, 2, 2] += vi * q22
+            G[j, 2, 0] -= mi * q20; G[j, 2, 1] -= mi * q21; G[j, 2, 2] -= mi * q22
+
 
 
 def pass1(pi, pj, gradw, x, v, m, rho, n_owned, A, Lt, G, vol=None):
@@ -229,6 +252,9 @@ def _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned,
     # (Voigt 0, 4, 2). Row i's sum stays in registers while pi repeats.
     dv[:] = 0.0
     eps_h2 = 0.01 * h * h
+    inv_r2 = np.empty(rho.shape[0])      # 1/rho^2 once per row, not per pair
+    for i in range(rho.shape[0]):
+        inv_r2[i] = 1.0 / (rho[i] * rho[i])
     npair = pi.shape[0]
     cur = -1
     f0i = f1i = 0.0
@@ -243,13 +269,13 @@ def _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned,
                 break
             cur = i
             f0i = f1i = 0.0
-            ri2 = 1.0 / (rho[i] * rho[i])
+            ri2 = inv_r2[i]
             sxx = sigma[i, 0] * ri2
             sxz = sigma[i, 4] * ri2
             szz = sigma[i, 2] * ri2
         j = pj[k]
         pij = _viscosity(x, v, rho, i, j, 2, c, h, alpha, beta, eps_h2)
-        rj2 = 1.0 / (rho[j] * rho[j])
+        rj2 = inv_r2[j]
         txx = sxx + sigma[j, 0] * rj2 - pij
         txz = sxz + sigma[j, 4] * rj2
         tzz = szz + sigma[j, 2] * rj2 - pij
@@ -269,13 +295,16 @@ def _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned,
 def _momentum_3d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned, vidx, dv):
     dv[:] = 0.0
     eps_h2 = 0.01 * h * h
+    inv_r2 = np.empty(rho.shape[0])
+    for i in range(rho.shape[0]):
+        inv_r2[i] = 1.0 / (rho[i] * rho[i])
     t = np.empty((3, 3))      # sigma_i / rho_i^2 + sigma_j / rho_j^2 - Pi_ij I
     for k in range(pi.shape[0]):
         i = pi[k]
         j = pj[k]
         pij = _viscosity(x, v, rho, i, j, 3, c, h, alpha, beta, eps_h2)
-        ri2 = 1.0 / (rho[i] * rho[i])
-        rj2 = 1.0 / (rho[j] * rho[j])
+        ri2 = inv_r2[i]
+        rj2 = inv_r2[j]
         for a in range(3):
             for b in range(3):
                 q = vidx[a, b]

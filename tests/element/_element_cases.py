@@ -30,7 +30,7 @@ def _ss(p0, rate=0.01):
 
 CASES = (
     [_case(f"Table 1, p0 = {p} MPa, e0 = 0.80", "table1", _ss(p * 1e6), e0=0.80) for p in (1, 2, 5, 20)]
-    + [_case("Table 1, p0 = 5 MPa, e0 = 0.80, no e_crt guard (eps_crt = 0)", "table1",
+    + [_case("Table 1, p0 = 5 MPa, e0 = 0.80, eps_crt = 0 (e_crt clamped at e_min only)", "table1",
              _ss(5e6), e0=0.80, eps_crt=0.0)]
     + [_case(f"Table 1, 100 kPa, e0 = 0.80, L_xz = {r:g} 1/s", "table1", _ss(1e5, r), e0=0.80)
        for r in (1e-4, 1e-2, 1.0, 1e2, 1e3)]

@@ -7,10 +7,9 @@ import xml.etree.ElementTree as ET
 
 import h5py
 import numpy as np
-import pytest
 
 import mpigran
-from conftest import mpi_cmd, mpi_env
+from io_helpers import mpi_cmd, mpi_env
 
 N = 100_000
 

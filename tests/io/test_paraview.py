@@ -7,7 +7,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import SCRIPTS
+from io_helpers import SCRIPTS
 
 
 def _client():

@@ -5,7 +5,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import run_mpi
+from io_helpers import run_mpi
 
 
 @pytest.fixture(scope="module")

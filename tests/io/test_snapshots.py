@@ -70,5 +70,5 @@ def test_three_rank_3d_run_float64(run3d):
 
 
 def test_missing_particle_raises_on_every_rank(tmp_path):
-    from conftest import run_mpi
+    from io_helpers import run_mpi
     assert "RAISED-ON-ALL" in run_mpi(2, "bad_rows.py", tmp_path / "bad")

@@ -30,7 +30,7 @@ def test_rigid_rotation_keeps_invariants():
     sig = voigt(T + T.transpose(0, 2, 1))
     Om = rng.normal(size=(n, 3, 3))
     L = Om - Om.transpose(0, 2, 1)               # pure spin
-    K, G = 5e6, 3e6
+    K, G = 5.0e6, 3.0e6
     ds = full(rate(sig, L, K, G))
     S = full(sig)
     # instantaneous: d tr = 0, d (S:S) = 0, d det = det tr(S^-1 dS) = 0

@@ -1,0 +1,169 @@
+"""Solid walls from dummy boundary particles (SPEC section 5; docs/walls.md).
+
+Kernels over the half pair list (``mpigran.neighbours``: pi owned, pj owned
+or ghost, each unordered pair once). A pair (b, f) with b a WALL particle
+and f a GRANULAR one may come in either order; each kernel accumulates only
+into OWNED rows (b < n_owned for the wall sums, f < n_owned for the
+repulsion), so a pair whose target row is a ghost is left to its owner.
+
+Rigid wall motion enters as translation u [dim], rotation centre c [dim]
+and angular speed omega (``WallMotion.rigid``):
+v_wall(y) = u + omega x (y - c), with v_x = u_x - omega (y_z - c_z),
+v_z = u_z + omega (y_x - c_x) (z is component dim - 1; rotation about y).
+
+Arrays: x, v [row, dim]; rho [row]; kind [row] int8; w [pair] = W_ij;
+sigma [row, 6] Voigt (xx, yy, zz, yz, xz, xy), Pa, tension positive.
+Wall rows are written in place; only granular rows are read, so passing
+the same array as input and output is safe.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..particles import GRANULAR, WALL
+
+# SPEC section 5 defaults (documented in docs/walls.md):
+R0_OVER_DX = 0.8      # repulsion range r0 = 0.8 dx
+P1 = 12.0             # repulsive exponent (Monaghan 1994, Lennard-Jones type)
+P2 = 4.0              # attractive exponent; f = 0 at r = r0
+
+
+@njit(cache=True, fastmath=False)
+def _rigid_velocity(x, k, u, c, omega, out):
+    """out [dim] = v_wall(x_k) = u + omega x (x_k - c) (rotation in the x-z plane)."""
+    dim = x.shape[1]
+    zi = dim - 1
+    for a in range(dim):
+        out[a] = u[a]
+    out[0] -= omega * (x[k, zi] - c[zi])
+    out[zi] += omega * (x[k, 0] - c[0])
+
+
+@njit(cache=True, fastmath=False)
+def _wall_fluid(i, j, kind, n_owned):
+    """(b, f) for a wall-granular pair whose wall row b is owned, else (-1, -1)."""
+    if kind[i] == WALL and kind[j] == GRANULAR:
+        return i, j               # pi is always owned
+    if kind[j] == WALL and kind[i] == GRANULAR and j < n_owned:
+        return j, i
+    return -1, -1
+
+
+@njit(cache=True, fastmath=False)
+def wall_velocity(pi, pj, w, kind, x, v, n_owned, u, c, omega, vb):
+    """No-slip dummy velocity relative to the rigid wall motion (SPEC 5):
+
+        v_b = v_wall(x_b) - sum_f W_bf (v_f - v_wall(x_f)) / sum_f W_bf
+
+    over GRANULAR neighbours f; v_b = v_wall(x_b) without neighbours.
+    Writes vb [>= n_owned, dim] for owned WALL rows only (vb may be v).
+    """
+    dim = x.shape[1]
+    sw = np.zeros(n_owned)             # [wall row] sum_f W_bf
+    sv = np.zeros((n_owned, dim))      # [wall row, dim] sum_f W_bf (v_f - v_wall(x_f))
+    vw = np.empty(dim)
+    for k in range(pi.shape[0]):
+        b, f = _wall_fluid(pi[k], pj[k], kind, n_owned)
+        if b < 0:
+            continue
+        _rigid_velocity(x, f, u, c, omega, vw)
+        wk = w[k]
+        sw[b] += wk
+        for a in range(dim):
+            sv[b, a] += wk * (v[f, a] - vw[a])
+    for b in range(n_owned):
+        if kind[b] != WALL:
+            continue
+        _rigid_velocity(x, b, u, c, omega, vw)
+        if sw[b] > 0.0:
+            inv = 1.0 / sw[b]
+            for a in range(dim):
+                vb[b, a] = vw[a] - sv[b, a] * inv
+        else:
+            for a in range(dim):
+                vb[b, a] = vw[a]
+
+
+@njit(cache=True, fastmath=False)
+def wall_stress(pi, pj, w, kind, x, rho, sigma, n_owned, g_minus_a):
+    """Dummy stress with hydrostatic correction (SPEC 5, Adami et al. 2012):
+
+        sigma_b = sum_f [sigma_f - rho_f ((g - a_wall) . (x_b - x_f)) I] W_bf / sum_f W_bf
+
+    g_minus_a [n_owned, dim] m/s^2 is g - a_wall(x_b) per row (read at wall
+    rows only). The correction goes to the normal components xx, yy, zz
+    only; shear components are plain Shepard averages. Without granular
+    neighbours sigma_b = 0. Writes owned WALL rows of sigma in place.
+    Sign (docs/walls.md): at rest, div sigma + rho g = 0, so below the
+    material g . (x_b - x_f) > 0 and sigma_b is more compressive.
+    """
+    dim = x.shape[1]
+    sw = np.zeros(n_owned)             # [wall row] sum_f W_bf
+    ss = np.zeros((n_owned, 6))        # [wall row, voigt] corrected stress sum
+    for k in range(pi.shape[0]):
+        b, f = _wall_fluid(pi[k], pj[k], kind, n_owned)
+        if b < 0:
+            continue
+        wk = w[k]
+        hyd = 0.0
+        for a in range(dim):
+            hyd += g_minus_a[b, a] * (x[b, a] - x[f, a])
+        hyd *= rho[f]
+        sw[b] += wk
+        for q in range(3):
+            ss[b, q] += wk * (sigma[f, q] - hyd)
+        for q in range(3, 6):
+            ss[b, q] += wk * sigma[f, q]
+    for b in range(n_owned):
+        if kind[b] != WALL:
+            continue
+        if sw[b] > 0.0:
+            inv = 1.0 / sw[b]
+            for q in range(6):
+                sigma[b, q] = ss[b, q] * inv
+        else:
+            for q in range(6):
+                sigma[b, q] = 0.0
+
+
+@njit(cache=True, fastmath=False)
+def wall_repulsion(pi, pj, kind, x, r0, D, p1, p2, n_owned, dv):
+    """Short-range wall repulsion (Monaghan 1994 type, SPEC 5), per unit mass:
+
+        f = D [(r0/r)^p1 - (r0/r)^p2] (x_f - x_b) / r^2     for r < r0
+
+    added to dv [>= n_owned, dim] of OWNED GRANULAR rows f, from any WALL
+    row b (owned or ghost). Defaults: r0 = 0.8 dx, D ~ g x scene height,
+    p1 = 12, p2 = 4 (the force is zero at r0 and repulsive inside).
+    Coincident pairs (r = 0) have no direction and are skipped. Returns
+    the number of active wall-particle interactions (a diagnostic).
+    """
+    dim = x.shape[1]
+    r02 = r0 * r0
+    n_active = 0
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        if kind[i] == GRANULAR and kind[j] == WALL:
+            f = i
+            b = j
+        elif kind[j] == GRANULAR and kind[i] == WALL and j < n_owned:
+            f = j
+            b = i
+        else:
+            continue
+        r2 = 0.0
+        for a in range(dim):
+            d = x[f, a] - x[b, a]
+            r2 += d * d
+        if r2 >= r02 or r2 == 0.0:
+            continue
+        s = r0 / math.sqrt(r2)
+        mag = D * (s ** p1 - s ** p2) / r2
+        for a in range(dim):
+            dv[f, a] += mag * (x[f, a] - x[b, a])
+        n_active += 1
+    return n_active
