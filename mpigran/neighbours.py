@@ -9,9 +9,9 @@ than ``radius`` two cells apart.
 ``find_pairs`` returns a HALF list: each unordered pair {i, j} with
 |x_i - x_j| < radius exactly once, at least one of them owned and an owned
 one in ``pi`` (pi < n_owned; for owned-owned pairs either order may come);
-ghost-ghost pairs are never listed. Pairs
-come grouped by ``pi`` in cell order, so with cell-ordered owned rows
-(``cell_order``) the pair passes walk memory nearly sequentially.
+ghost-ghost pairs are never listed. Pairs come grouped by ``pi`` in cell
+order, so with cell-ordered owned rows (``cell_order``) the pair passes walk
+memory nearly sequentially and can keep row i's sums in registers.
 
 A particle flung far away must not make the grid huge (SPEC section 7): if
 the grid would exceed max(4 n, 1e6) cells, ``NeighbourGridError`` names the
@@ -185,6 +185,8 @@ class PairFinder:
 
     def _sort(self, x, n_owned, radius):
         n, dim = x.shape
+        if dim != self.dim:
+            raise ValueError(f"PairFinder({self.dim}-D) given {dim}-D positions")
         lo, inv_cell, ncell = _grid(x, n_owned, radius)
         n_keys = 2 * int(np.prod(ncell))
         if self._key.shape[0] < n:

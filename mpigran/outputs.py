@@ -45,6 +45,7 @@ class OutputFields:
         self.ckpt_interval = out["checkpoint_interval"]
         self.next_ckpt = self.ckpt_interval if self.ckpt_interval > 0 else float("inf")
         self.log_bytes = []
+        self.last_step = None
 
     def write(self, sim, p):
         fields = {}
@@ -53,6 +54,7 @@ class OutputFields:
                 fields[name] = derived_field(name, p, self.job, self.scene)
         info = self.writer.write(sim.step, sim.t, sim.dt, p.owned("id"), fields)
         self.log_bytes.append((sim.step, info["bytes"], info["seconds"]))
+        self.last_step = sim.step
         sim.log.info(f"snapshot step {sim.step} t = {sim.t:.6g} s: {info['bytes'] / 1e6:.2f} MB "
                      f"in {info['seconds']:.3f} s ({info['bytes'] / 1e6 / max(info['seconds'], 1e-9):.1f} MB/s)")
         if sim.t >= self.next_ckpt:
@@ -68,7 +70,7 @@ class OutputFields:
         state = {"t": sim.t, "step": sim.step, "dt": sim.dt, "dt0": sim.dt0, "gamma": sim.gamma,
                  "next_out": sim.next_out, "next_ckpt": self.next_ckpt,
                  "events_done": len(sim.scene.events) - len(sim.events)}
-        write_checkpoint(self.ctx.comm, os.path.join(self.run_dir, "checkpoints"), sim.step,
+        write_checkpoint(self.ctx.comm, self.run_dir, sim.step,
                          sim.t, sim.dt, p.owned("id"), fields,
                          decomposition=sim.decomp.to_dict(), state=state, keep=2)
 

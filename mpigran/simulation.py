@@ -178,6 +178,8 @@ class Simulation:
                 status = f"stopped by signal {int(flags[1])}"
                 break
         wall = time.perf_counter() - wall0
+        if self.out.last_step != self.step:
+            self.out.write(self, self.p)          # the final state is always written
         self.out.checkpoint(self)
         summary = self._summary(wall, n_global, status)
         self.out.finish(self, summary, self.history)

@@ -233,7 +233,13 @@ def finish_pass1(Lt, G, M, L33, drho):
 
 @njit(cache=True, fastmath=False)
 def _viscosity(x, v, rho, i, j, dim, c, h, alpha, beta, eps_h2):
-    """Monaghan Pi_ij (SPEC section 2): only for approaching pairs (v_ij . x_ij < 0)."""
+    """Monaghan Pi_ij (SPEC section 2): only for approaching pairs (v_ij . x_ij < 0).
+
+    Standard form Pi = (-alpha c mu + beta mu^2)/rho_bar with
+    mu = h v_ij.x_ij/(r^2 + 0.01 h^2). SPEC's text writes "-alpha c h mu";
+    with the h already inside mu that would have units m^3/s^2, so the h is
+    taken once (this is the form whose shear viscosity is ~ alpha c h/8).
+    """
     vx = 0.0
     r2 = 0.0
     for a in range(dim):

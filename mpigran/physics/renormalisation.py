@@ -10,6 +10,14 @@ M_i = I, the uncorrected gradient: det A_i < det_min or cond_2(A_i) >
 cond_max (SPEC measured defaults 0.1 and 1e3). cond_2 is the 2-norm
 condition number sqrt(lambda_max / lambda_min) of A^T A, from closed-form
 eigenvalues (no LAPACK call per particle).
+
+With a radial kernel, grad_i W_ij is parallel to x_i - x_j, so A_i is
+symmetric up to round-off and A^-T = A^-1; the transpose is kept so the
+code stays right for any gradient. Measured on a free lattice block at
+h = 1.3 dx (tests/physics/test_pair_passes.py): in 2-D no particle falls
+back (min det A = 0.17; 0.13 with 15 % jitter); in 3-D the 8 corners fall
+back (det A = 0.045; with jitter 34 of 343, det down to 0.012), so a 3-D
+scene wanting corrected corners needs det_min ~ 0.005.
 """
 from __future__ import annotations
 

@@ -123,6 +123,7 @@ def test_info():
     assert "parallel HDF5: " in r.stdout
 
 
+@pytest.mark.mpi
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs mpirun")
 @pytest.mark.skipif("OMPI_COMM_WORLD_SIZE" in os.environ, reason="no nested mpirun")
 def test_two_ranks_bad_job_fails_fast_and_prints_once():

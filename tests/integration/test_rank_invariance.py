@@ -1,0 +1,45 @@
+"""Issue 4 item 6: the same job at 1, 2, 3 and 4 ranks gives the same particles by global id.
+
+Tolerance: 1e-10 relative to each field's largest magnitude. Sums over
+neighbours run in an order that depends on the rank layout, so results agree
+to round-off, not bitwise (observed differences are printed).
+"""
+import numpy as np
+import pytest
+
+import mpigran
+from helpers import by_id, mpirun
+
+pytestmark = pytest.mark.ranks
+
+JOBS = {
+    "elastic_pulse": ["--set", "time.max_steps=120", "--set", "time.t_end=1.0",
+                      "--set", "output.interval=1.0"],
+    "simple_shear_e0890": ["--set", "time.t_end=1.0"],
+}
+FIELDS = ("x", "v", "rho", "sigma")
+
+
+def _final(path):
+    return mpigran.open_run(path)[-1]
+
+
+@pytest.mark.parametrize("job", sorted(JOBS))
+def test_rank_count_invariance(tmp_path, job):
+    snaps = {}
+    for n in (1, 2, 3, 4):
+        out = tmp_path / f"n{n}"
+        mpirun(n, ["run", f"jobs/{job}.toml", "--quiet", "--set", f"output.path={out}", *JOBS[job]])
+        snaps[n] = _final(out)
+    ref = snaps[1]
+    assert int(ref.attrs["step"]) >= 100 or job != "elastic_pulse"
+    for n in (2, 3, 4):
+        assert snaps[n].attrs["step"] == ref.attrs["step"]
+        for f in FIELDS:
+            if f not in ref:
+                continue
+            a, b = by_id(ref, f)[0], by_id(snaps[n], f)[0]
+            scale = max(np.abs(a).max(), 1e-300)
+            rel = np.abs(a - b).max() / scale
+            print(f"{job}: {n} ranks vs 1, field {f}: max rel diff {rel:.2e}")
+            assert rel <= 1e-10, (job, n, f, rel)

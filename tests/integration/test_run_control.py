@@ -1,0 +1,101 @@
+"""Issue 6 items 3-5 at 2 ranks: restart, signals, instability guard; refusals with a message."""
+import glob
+import os
+import signal
+import subprocess
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+import mpigran
+from helpers import PY, ROOT, by_id, mpirun
+
+pytestmark = pytest.mark.mpi
+FIELDS = ("x", "v", "rho", "sigma")
+PULSE = ["run", "jobs/elastic_pulse.toml", "--quiet", "--set", "time.t_end=1.0",
+         "--set", "output.interval=1.0"]
+
+
+def _final(path):
+    return mpigran.open_run(path)[-1]
+
+
+def _compare(a, b):
+    out = {}
+    for f in FIELDS:
+        x, y = by_id(a, f)[0], by_id(b, f)[0]
+        out[f] = float(np.abs(x - y).max() / max(np.abs(x).max(), 1e-300))
+    return out
+
+
+def test_restart_bit_identical_and_other_rank_count(tmp_path):
+    full, half = tmp_path / "full", tmp_path / "half"
+    mpirun(2, [*PULSE, "--set", f"output.path={full}", "--set", "time.max_steps=120"])
+    mpirun(2, [*PULSE, "--set", f"output.path={half}", "--set", "time.max_steps=60"])
+    ck = half / "checkpoints"
+    assert os.path.exists(ck / "latest")
+    r2 = tmp_path / "restart2"
+    mpirun(2, [*PULSE, "--set", f"output.path={r2}", "--set", "time.max_steps=120", "--restart", ck])
+    a, b = _final(full), _final(r2)
+    assert a.attrs["step"] == b.attrs["step"] == 120
+    for f in FIELDS:
+        assert np.array_equal(by_id(a, f)[0], by_id(b, f)[0]), f"restart at 2 ranks not bit-identical in {f}"
+    r3 = tmp_path / "restart3"
+    mpirun(3, [*PULSE, "--set", f"output.path={r3}", "--set", "time.max_steps=120", "--restart", ck])
+    diff = _compare(a, _final(r3))
+    print("restart 2 -> 3 ranks, max rel diff by field:", diff)
+    assert max(diff.values()) <= 1e-10
+
+
+def _ranks_of(mpirun_pid):
+    out = subprocess.run(["pgrep", "-P", str(mpirun_pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+@pytest.mark.parametrize("how", ["SIGUSR1 to mpirun", "SIGTERM to every rank"])
+def test_signal_checkpoints_and_exits_zero(tmp_path, how):
+    out = tmp_path / "run"
+    cmd = ["mpirun", "--oversubscribe", "-n", "2", PY, "-m", "mpigran", "run", "jobs/elastic_pulse.toml",
+           "--set", f"output.path={out}", "--set", "time.t_end=100.0", "--set", "output.interval=0.002"]
+    if os.geteuid() == 0:
+        cmd.insert(1, "--allow-run-as-root")
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while len(glob.glob(str(out / "snapshots" / "snap_*.h5"))) < 2:
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() < deadline, "run did not start writing"
+            time.sleep(0.2)
+        if how.startswith("SIGUSR1"):
+            proc.send_signal(signal.SIGUSR1)
+        else:
+            for pid in _ranks_of(proc.pid):
+                os.kill(pid, signal.SIGTERM)
+        so, se = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, so + se
+    assert "stopped by signal" in so
+    meta_files = glob.glob(str(out / "checkpoints" / "ckpt_*.h5"))
+    assert meta_files
+    with h5py.File(sorted(meta_files)[-1], "r") as f:
+        assert int(f.attrs["step"]) > 0
+
+
+def test_guard_stops_with_message_and_keeps_last_snapshot(tmp_path):
+    out = tmp_path / "run"
+    res = mpirun(2, [*PULSE, "--set", f"output.path={out}", "--set", "guard.v_max=0.0005"], check=False)
+    assert res.returncode == 3, res.stdout + res.stderr
+    assert "guard.v_max" in res.stderr and "particle id" in res.stderr and "step 1" in res.stderr
+    run = mpigran.open_run(out)           # the last good snapshot (step 0) stays readable
+    assert list(run.steps) == [0] and run[0]["x"].shape[0] == 1600
+
+
+def test_wave_speed_refusal_names_the_value(tmp_path):
+    res = mpirun(2, [*PULSE, "--set", f"output.path={tmp_path / 'r'}", "--set", "numerics.c=10.0",
+                     "--set", "numerics.c_from_state=false"], check=False)
+    assert res.returncode == 3
+    assert "numerics.c >= 36.7" in res.stderr or "numerics.c >= 36.6" in res.stderr, res.stderr
