@@ -93,6 +93,7 @@ class Simulation:
 
     def _after_stage(self, t):
         self.stage.after_stage(self.p)
+        self.evaluate.place_walls(self.p, t)
 
     # -- time step --------------------------------------------------------------
     def _global_dt(self, extra_flags=()):
@@ -152,6 +153,10 @@ class Simulation:
             while self.events and self.t >= self.events[0][0] - 1e-12 * max(1.0, abs(self.t)):
                 self.events.pop(0)[1](self, self.p)
             self.halo.migrate(self.p)
+            reg = self.num["regularise_interval"]
+            if reg > 0 and self.scene.material == "granular" and self.scene.momentum \
+                    and self.step % reg == 0:
+                self.n_mls_skipped = self.evaluate.regularise(self.p)
             bad = check_state(self.p, self.scene, job, self.step)
             self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
             if flags[0] > 0:

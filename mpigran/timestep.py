@@ -2,7 +2,7 @@
 
 Momentum scenes:
     dt = chi * min( sqrt(h / max|a|), h / c_eff ),   dt <= C_visc h^2 / nu_max
-with c_eff = max(c, c_state) when ``numerics.c_from_state`` (c_state bounds
+with c_eff = max(c, 2 c_state) when ``numerics.c_from_state`` (c_state bounds
 the hypoplastic P-wave speed from the tangent stiffness); otherwise a state
 that needs more than the job's c stops with a message naming the c needed.
 Imposed-velocity scenes carry no waves:
@@ -16,6 +16,9 @@ import math
 import numpy as np
 
 from .particles import GRANULAR
+
+
+C_STATE_MARGIN = 2.0    # c_eff >= 2 c_p (SPEC 3.5: "with c >= 2 c_p ... identical results")
 
 
 class StabilityError(RuntimeError):
@@ -41,7 +44,8 @@ def local_dt(p, scene, num, stage):
     amax = float(np.sqrt(np.max(np.einsum("nd,nd->n", dv[gran], dv[gran])))) if gran.any() else 0.0
     c_state = stage.wave_speed(p)
     c = num["c"]
-    c_eff = max(c, c_state) if num["c_from_state"] else c
+    # SPEC 3.5: c must bound the real signal speed with margin (c >= 2 c_p).
+    c_eff = max(c, C_STATE_MARGIN * c_state) if num["c_from_state"] else c
     cand = {
         "acceleration": num["chi"] * math.sqrt(h / amax) if amax > 0 else inf,
         "sound_speed": num["chi"] * h / c_eff,
@@ -56,6 +60,7 @@ def local_dt(p, scene, num, stage):
 def check_wave_speed(num, c_state_global):
     """Stop if the job's c is below the state's signal speed and may not be raised."""
     if not num["c_from_state"] and c_state_global > num["c"]:
+        # without the margin: c below the bare P-wave speed is certainly unsafe
         raise StabilityError(
             f"[numerics] c = {num['c']:g} m/s is below the material's signal speed "
             f"{c_state_global:.4g} m/s: set numerics.c >= {c_state_global:.4g} "

@@ -13,7 +13,7 @@ import tempfile
 import time
 
 JOBS = {
-    "elastic_pulse": {"scene": {"kind": "elastic_pulse", "dx": 0.01, "length": 0.2, "width": 0.04},
+    "elastic_pulse": {"scene": {"kind": "elastic_pulse", "dx": 0.01, "length": 0.2, "width": 0.06},
                       "material": {"preset": "elastic", "E": 1e6, "rho": 1000.0},
                       "time": {"t_end": 1e-3, "max_steps": 3}},
     "simple_shear": {"scene": {"kind": "simple_shear", "dx": 0.02, "size": 0.1},

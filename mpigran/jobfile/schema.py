@@ -190,6 +190,10 @@ SECTIONS = {
         "visc_C": Key("float", 0.125, "", "(0, inf)", help="viscous limit dt <= C h^2 / nu"),
         "regularise_interval": Key("int", 100, "steps", "[0, inf)",
                                    help="MLS stress filter every N steps; 0 = off (SPEC 2.3)"),
+        "regularise_weight": Key("str", "sph", choices=("sph", "hat"),
+                                 help="MLS filter weight: the Wendland kernel, or a linear hat (damps 2dx modes more)"),
+        "regularise_cond_max": Key("float", 1e4, "", "(1, inf)",
+                                   help="leave a particle unfiltered where cond(MLS moment matrix) exceeds this"),
         "wall_repulsion": Key("bool", True, help="short-range wall repulsion (SPEC 5)"),
     },
     "time": {

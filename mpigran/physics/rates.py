@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from ..neighbours import PairFinder
-from ..particles import GRANULAR
+from ..particles import GRANULAR, WALL
 from .pairs import finish_pass1, momentum, pair_kernel, pass1
 from .renormalisation import renormalise
 
@@ -49,6 +49,11 @@ class RateEvaluator:
         self.n_fallback = 0
         self.n_pairs = 0
         self._scratch_n = -1
+        self.walls = scene.walls
+        if self.walls is not None:
+            # Only scenes with walls import (and so compile) the wall kernels.
+            from . import boundaries
+            self._bnd = boundaries
 
     def _scratch(self, n):
         if n != self._scratch_n:
@@ -74,29 +79,73 @@ class RateEvaluator:
         t0 = tm.add("neighbours", t0)
 
         n = p.n_owned
+        if self.walls is not None:
+            # SPEC 5: no-slip wall velocity mirrored about the rigid wall motion,
+            # then pushed to the ghosts of the other ranks.
+            u, c, om = self.walls.motion.rigid(t, self.dim)
+            self._bnd.wall_velocity(pi, pj, w, p.kind, p.x, p.v, n, u, c, om, p.v)
+            self.halo.refresh(p, ["v"])
+            t0 = tm.add("walls", t0)
         self._scratch(n)
         pass1(pi, pj, gradw, p.x, p.v, p.m, p.rho, n, self.A, self.Lt, self.G)
         t0 = tm.add("rates", t0)
+        M = self.M
         if self.num["renormalise"]:
             self.n_fallback = renormalise(self.A, self.num["renorm_det_min"],
-                                          self.num["renorm_cond_max"], self.M, self.fallback)
+                                          self.num["renorm_cond_max"], M, self.fallback)
         else:
-            self.M[...] = np.eye(self.dim)
+            M[...] = np.eye(self.dim)
             self.n_fallback = 0
         t0 = tm.add("renormalisation", t0)
-        finish_pass1(self.Lt, self.G, self.M, p.owned("L"), p.owned("drho"))
+        finish_pass1(self.Lt, self.G, M, p.owned("L"), p.owned("drho"))
         t0 = tm.add("rates", t0)
 
         self.material.update(p)
+        kind = p.owned("kind")
+        if self.walls is not None:
+            wall = kind == WALL               # walls keep their density; their stress is extrapolated
+            p.owned("drho")[wall] = 0.0
+            p.owned("dsigma_h")[wall] = 0.0
         t0 = tm.add("constitutive", t0)
         if not sc.momentum:
             return
         self.halo.refresh(p, ["sigma"])
         t0 = tm.add("halo", t0)
+        if self.walls is not None:
+            g_minus_a = self.gravity - self.walls.motion.acceleration(p.owned("x"), t)
+            self._bnd.wall_stress(pi, pj, w, p.kind, p.x, p.rho, p.sigma, n, g_minus_a)
+            t0 = tm.add("walls", t0)
+            self.halo.refresh(p, ["sigma"])
+            t0 = tm.add("halo", t0)
         dv = p.owned("dv")
         momentum(pi, pj, gradw, p.x, p.v, p.m, p.rho, p.sigma, self.num["c"], self.h,
                  self.num["alpha_av"], self.num["beta_av"], n, dv)
+        t0 = tm.add("rates", t0)
+        if self.walls is not None and self.num["wall_repulsion"]:
+            wl = self.walls
+            self._bnd.wall_repulsion(pi, pj, p.kind, p.x, wl.r0, wl.strength, wl.p1, wl.p2, n, dv)
+            t0 = tm.add("walls", t0)
         dv += self.gravity
-        kind = p.owned("kind")
         dv[kind != GRANULAR] = 0.0      # walls / imposed particles do not accelerate
         tm.add("rates", t0)
+
+    def place_walls(self, p, t):
+        """Prescribed wall positions x_b(t) from x_ref (never incremental: no drift)."""
+        if self.walls is None:
+            return
+        wall = p.owned("kind") == WALL
+        if wall.any():
+            p.owned("x")[wall] = self.walls.motion.position(p.owned("x_ref")[wall], t)
+
+    def regularise(self, p):
+        """First-order MLS filter of sigma_h (SPEC 2.3); returns the skipped count."""
+        from .regularisation import mls_filter
+        t0 = time.perf_counter()
+        self.halo.build(p, GHOST_FIELDS + ["sigma_h"])
+        pi, pj = self.pairs.find(p.x, p.n_owned, self.radius)
+        w, _ = pair_kernel(p.x, pi, pj, self.h, self.dim)
+        n_skip = mls_filter(pi, pj, w, p.x, p.m, p.rho, p.kind, p.sigma_h, p.n_owned, self.h,
+                            cond_max=self.num["regularise_cond_max"],
+                            weight=self.num["regularise_weight"])
+        self.timers.add("regularise", t0)
+        return n_skip

@@ -57,7 +57,7 @@ def test_rotation_keeps_radius_over_1e5_steps():
     for step in range(100_000):                 # 10 s, ~3 turns
         x = mot.position(x_ref, step * dt)
         err = max(err, np.abs(np.hypot(*(x - mot.center).T) - r_ref).max())
-    assert err < 1e-14 * 1e3                     # round-off only (radii ~0.1 m)
+    assert err < 1e-14                           # round-off only (radii ~0.1 m; Euler drifts 6e-4)
     assert abs(mot.theta(100_000 * dt) - 2.0 * (10.0 - 0.05 - 0.15)) < 1e-12
 
 
