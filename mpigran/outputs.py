@@ -33,7 +33,7 @@ class OutputFields:
         self.job, self.scene, self.ctx = job, scene, ctx
         out = job["output"]
         self.run_dir = os.path.abspath(out["path"])
-        names = [f for f in out["fields"] if f != "id"]
+        names = [f for f in dict.fromkeys([*out["fields"], *scene.needs_fields]) if f != "id"]
         if scene.material == "elastic":
             names = [f for f in names if f != "e"]
         self.names = [f for f in names if f in ("e", "p") or f in FIELDS]
@@ -99,6 +99,13 @@ class OutputFields:
             return
         summary = dict(summary, snapshots=[{"step": s, "bytes": b, "seconds": t}
                                            for s, b, t in self.log_bytes])
+        post = self.scene.postprocess
+        if post is not None:
+            try:
+                summary["measured"] = post(self.run_dir, self.job)
+            except Exception as exc:            # the run's data stay; say why the analysis failed
+                summary["measured"] = {"error": f"{type(exc).__name__}: {exc}"}
+                sim.log.warn(f"post-processing failed: {exc}")
         with open(os.path.join(self.run_dir, "summary.json"), "w") as fh:
             json.dump(summary, fh, indent=2, default=float)
         if history:

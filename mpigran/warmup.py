@@ -16,9 +16,14 @@ JOBS = {
     "elastic_pulse": {"scene": {"kind": "elastic_pulse", "dx": 0.01, "length": 0.2, "width": 0.06},
                       "material": {"preset": "elastic", "E": 1e6, "rho": 1000.0},
                       "time": {"t_end": 1e-3, "max_steps": 3}},
-    "simple_shear": {"scene": {"kind": "simple_shear", "dx": 0.02, "size": 0.1},
+    "simple_shear": {"scene": {"kind": "simple_shear", "dx": 0.01, "size": 0.1},
                      "material": {"preset": "table1", "e0": 0.85},
                      "time": {"t_end": 1.0, "max_steps": 3}},
+    "column": {"scene": {"kind": "column", "dx": 0.01, "height": 0.05, "width": 0.1,
+                         "h_over_dx": 2.0, "wall_layers": 4},
+               "material": {"preset": "table4", "e0": 0.8966},
+               "numerics": {"regularise_interval": 1},
+               "time": {"t_end": 1.0, "max_steps": 3}},
 }
 
 

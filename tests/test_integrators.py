@@ -47,7 +47,7 @@ def test_sph_elastic_pulse_order(tmp_path, scheme):
     """Fixed-dt SPH runs of the elastic pulse: error vs a dt/8 reference falls as dt^2."""
     import mpigran
     from helpers import by_id, job_dict
-    dts = [3e-4, 1.5e-4, 7.5e-5, 1.875e-5]
+    dts = [2e-4, 1e-4, 5e-5, 1.25e-5]
     v = []
     for k, dt in enumerate(dts):
         d = job_dict(ELASTIC, numerics={"dt": dt, "integrator": scheme})

@@ -111,7 +111,7 @@ SCENE_KEYS = {
     },
     "column": {
         "height": Key("float", 0.1, "m", "(0, inf)", help="column height"),
-        "width": Key("float", 0.05, "m", "(0, inf)", help="column width"),
+        "width": Key("float", 0.05, "m", "(0, inf)", periodic=True, help="column width, periodic along x"),
         "K0": Key("float", 0.5, "", "(0, 2]", help="geostatic initial stress ratio"),
         "wall_layers": _WALLS,
     },

@@ -36,6 +36,8 @@ class Scene:
     recorder: object = None                   # per-step scene diagnostics (optional)
     t_start: float = 0.0                      # s, simulation start (settling before 0)
     events: list = field(default_factory=list)    # [(t, fn(sim, p))] one-off actions
+    postprocess: Optional[Callable] = None    # (run_dir, job) -> dict, rank 0 after the run
+    needs_fields: tuple = ()                  # snapshot fields the post-processing reads
     info: dict = field(default_factory=dict)  # scene facts for the log / summary
 
 

@@ -11,6 +11,8 @@ from ..particles import GRANULAR, WALL
 FIELDS = ["v", "rho", "sigma_h", "sigma", "L", "drho", "dv", "dsigma_h",
           "x0", "v0", "rho0", "sigma_h0", "x_ref"]
 EVOLVED = ["x", "v", "rho", "sigma_h"]
+# Snapshot fields the scenes' post-processing reads (added to output.fields).
+NEEDS = ("kind", "m", "x", "v", "rho", "e", "sigma", "sigma_h")
 
 
 @dataclass

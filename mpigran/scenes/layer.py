@@ -14,7 +14,7 @@ import numpy as np
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene, cells_along
-from .granular import EVOLVED, FIELDS, bulk_density, default_walls, geostatic_stress, particles
+from .granular import EVOLVED, FIELDS, NEEDS, bulk_density, default_walls, geostatic_stress, particles
 from .segments import Segments, lattice
 
 
@@ -53,11 +53,20 @@ def setup(job):
     gravity = g * np.array([math.sin(theta), -math.cos(theta)])
     return Scene(
         name=sc["kind"], dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
-        fields=FIELDS, evolved=EVOLVED, generate=segs.generate, material="granular",
+        fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS, generate=segs.generate, material="granular",
         momentum=True, gravity=gravity,
         walls=default_walls(sc, mat, dx, H, WallMotion(kind="fixed", velocity=np.zeros(dim),
                                                         center=np.zeros(dim), omega=0.0,
                                                         ramp_time=0.0, start_time=0.0)),
+        postprocess=_postprocess,
         info={"height": H, "length": Lx, "theta_deg": math.degrees(theta), "rho0": rho,
               "granular_ids": segs.id_range("granular"), "n_granular": nx * nz},
     )
+
+
+def _postprocess(run_dir, job):
+    if job["scene"]["kind"] == "incline":
+        from ..analysis.incline import analyse
+        return analyse(run_dir, job)
+    from ..analysis.column import analyse
+    return analyse(run_dir, job)

@@ -148,7 +148,7 @@ def test_dump_escapes_strings(minimal, tmp_path):
 
 
 def test_material_without_preset_needs_every_constant():
-    d = {"scene": {"kind": "column", "dx": 0.01}, "material": {"e0": 0.9}, "time": {"t_end": 1.0}}
+    d = {"scene": {"kind": "column", "dx": 0.01, "width": 0.1}, "material": {"e0": 0.9}, "time": {"t_end": 1.0}}
     with pytest.raises(JobError, match=r"\[material\] key 'c1': missing required key \(give it, or a preset\)"):
         resolve_dict(d)
     d["material"] = dict(PRESETS["table1"], e0=0.85)           # the same values spelled out
