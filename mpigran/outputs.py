@@ -99,6 +99,12 @@ class OutputFields:
             return
         summary = dict(summary, snapshots=[{"step": s, "bytes": b, "seconds": t}
                                            for s, b, t in self.log_bytes])
+        if history:
+            keys = list(history[0])
+            with open(os.path.join(self.run_dir, "history.csv"), "w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=keys)
+                w.writeheader()
+                w.writerows(history)
         post = self.scene.postprocess
         if post is not None:
             try:
@@ -108,9 +114,3 @@ class OutputFields:
                 sim.log.warn(f"post-processing failed: {exc}")
         with open(os.path.join(self.run_dir, "summary.json"), "w") as fh:
             json.dump(summary, fh, indent=2, default=float)
-        if history:
-            keys = list(history[0])
-            with open(os.path.join(self.run_dir, "history.csv"), "w", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=keys)
-                w.writeheader()
-                w.writerows(history)

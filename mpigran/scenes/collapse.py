@@ -15,7 +15,7 @@ import numpy as np
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene, cells_along
-from .granular import EVOLVED, FIELDS, NEEDS, bulk_density, default_walls, geostatic_stress, particles
+from .granular import EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
 from .segments import Segments, lattice
 
 
@@ -68,9 +68,16 @@ def setup(job):
                                                      ramp_time=0.0, start_time=0.0))
     return Scene(
         name="collapse", dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
-        fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS, generate=segs.generate, material="granular",
+        recorder=motion_recorder(),
+        fields=FIELDS, evolved=EVOLVED, generate=segs.generate, material="granular",
         momentum=True, gravity=np.array([0.0, -g]), walls=walls,
         t_start=-sc["settle_time"], events=[(0.0, remove_gate)],
+        postprocess=_postprocess, needs_fields=NEEDS + ("L",),
         info={"pile_width": W, "pile_height": H, "K0": K0, "rho0": rho,
               "granular_ids": segs.id_range("granular"), "n_granular": nx * nz},
     )
+
+
+def _postprocess(run_dir, job):
+    from ..analysis.collapse import analyse
+    return analyse(run_dir, job)

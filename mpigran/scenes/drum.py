@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene
-from .granular import EVOLVED, FIELDS, NEEDS, bulk_density, default_walls, geostatic_stress, particles
+from .granular import EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
 from .segments import Segments
 
 
@@ -76,6 +76,7 @@ def setup(job):
     n_gran = sum(n for (_, _, n, k) in ring_layout(R, dx, nw, z_f) if k == GRANULAR)
     return Scene(
         name="drum", dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
+        recorder=motion_recorder(frame=motion),
         fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS, generate=segs.generate, material="granular",
         momentum=True, gravity=np.array([0.0, -g]),
         walls=default_walls(sc, mat, dx, R, motion),

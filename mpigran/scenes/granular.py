@@ -56,3 +56,27 @@ def particles(x, kind, rho, dx, dim, sigma_h=None):
 def default_walls(sc, mat, dx, height, motion):
     """SPEC 5 defaults: repulsion range 0.8 dx, strength g x scene height."""
     return Walls(motion=motion, r0=0.8 * dx, strength=sc["g"] * height)
+
+
+def motion_recorder(every=10, frame=None, front_axis=0):
+    """Time series of the granular body every ``every`` steps: kinetic energy,
+    max |v| (in the wall's rotating frame if ``frame`` = WallMotion), front position.
+
+    Two small reductions per recorded step; rank 0 keeps the rows.
+    """
+    def record(sim, p, reducer):
+        if sim.step % every:
+            return None
+        g = p.owned("kind") == GRANULAR
+        v = p.owned("v")[g]
+        x = p.owned("x")[g]
+        if frame is not None:
+            v = v - frame.velocity(x, sim.t)
+        m = p.owned("m")[g]
+        sp2 = np.einsum("nd,nd->n", v, v)
+        ke = float(reducer.sum(0.5 * float(np.dot(m, sp2))))
+        vmax, front = reducer.max(np.array([
+            float(np.sqrt(sp2.max())) if len(sp2) else 0.0,
+            float(x[:, front_axis].max()) if len(x) else -np.inf]))
+        return {"t": sim.t, "kinetic_energy": ke, "max_speed": vmax, "front": front}
+    return record

@@ -14,7 +14,7 @@ import numpy as np
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene, cells_along
-from .granular import EVOLVED, FIELDS, NEEDS, bulk_density, default_walls, geostatic_stress, particles
+from .granular import EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
 from .segments import Segments, lattice
 
 
@@ -53,6 +53,7 @@ def setup(job):
     gravity = g * np.array([math.sin(theta), -math.cos(theta)])
     return Scene(
         name=sc["kind"], dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
+        recorder=motion_recorder(),
         fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS, generate=segs.generate, material="granular",
         momentum=True, gravity=gravity,
         walls=default_walls(sc, mat, dx, H, WallMotion(kind="fixed", velocity=np.zeros(dim),

@@ -61,11 +61,16 @@ def test_signal_checkpoints_and_exits_zero(tmp_path, how):
            "--set", f"output.path={out}", "--set", "time.t_end=100.0", "--set", "output.interval=0.002"]
     if os.geteuid() == 0:
         cmd.insert(1, "--allow-run-as-root")
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # env: a copy of os.environ, not the C-level environ (an in-process MPI_Init of
+    # another test sets OMPI_* variables there that make a child mpirun fail).
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ))
     try:
         deadline = time.time() + 120
         while len(glob.glob(str(out / "snapshots" / "snap_*.h5"))) < 2:
-            assert proc.poll() is None, proc.communicate()
+            if proc.poll() is not None:
+                so, se = proc.communicate()
+                raise AssertionError(f"run ended early ({proc.returncode}):\n{so}\n{se}")
             assert time.time() < deadline, "run did not start writing"
             time.sleep(0.2)
         if how.startswith("SIGUSR1"):
