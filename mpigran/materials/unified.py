@@ -54,6 +54,11 @@ def max_stiffness_rate(l, prm):
 
 @njit(cache=True, fastmath=False)
 def uniaxial_modulus(t33, i_e, prm):
+    return _uniaxial_modulus(t33, i_e, prm, np.zeros((3, 3)), np.empty((3, 3)))
+
+
+@njit(cache=True, fastmath=False)
+def _uniaxial_modulus(t33, i_e, prm, lu, r33):
     """Largest |dT_aa/d eps_aa| over uniaxial strain along x, y, z, both signs.
 
     This is the P-wave modulus M of eq. 3 at the current state (loading and
@@ -61,8 +66,6 @@ def uniaxial_modulus(t33, i_e, prm):
     For Table 4 at K0 = 0.5 it gives M = 439 |tr T| on unloading along z and
     111 |tr T| on loading (SPEC 3.5 quotes 440 and 110).
     """
-    lu = np.zeros((3, 3))
-    r33 = np.empty((3, 3))
     m = 0.0
     for a in range(3):
         for sgn in (-1.0, 1.0):
@@ -75,14 +78,31 @@ def uniaxial_modulus(t33, i_e, prm):
 
 @njit(cache=True, fastmath=False)
 def p_wave_speed_bound(sigma_h, rho, prm):
-    """max_i sqrt(M_i / rho_i) (m/s), M_i the state's uniaxial modulus."""
-    t33 = np.empty((3, 3))
+    """max_i sqrt(M_i / rho_i) (m/s), M_i the state's uniaxial modulus, in closed form.
+
+    For D = s e_a (x) e_a (s = +-1) eq. 3 gives T°_aa = s X + Y with
+    X = c1 tr T + c2 T_aa^2 / tr T and Y = I_e (c3 (TT)_aa + c4 (T*T*)_aa) / tr T
+    (the spin terms vanish), so max over s of |T°_aa| = |X| + |Y|: the same
+    value as ``uniaxial_modulus`` without its six rate evaluations.
+    """
+    c1, c2, c3, c4 = prm[I_C1], prm[I_C2], prm[I_C3], prm[I_C4]
+    t = np.empty((3, 3))
+    ts = np.empty((3, 3))
     c2max = 0.0
     for p in range(sigma_h.shape[0]):
-        to_33(sigma_h[p], t33)
-        tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
+        to_33(sigma_h[p], t)
+        tr_t = t[0, 0] + t[1, 1] + t[2, 2]
+        if tr_t > -1e-300:
+            continue                          # stress-free: no frictional stiffness
         e = prm[I_RHO_S] / rho[p] - 1.0
-        # both strain-rate signs are tried, so only |I_e| matters; >= 1 keeps it safe
         i_e = max(abs(density_function(tr_t, e, prm)), 1.0)
-        c2max = max(c2max, uniaxial_modulus(t33, i_e, prm) / rho[p])
+        for i in range(3):
+            for j in range(3):
+                ts[i, j] = t[i, j] - (tr_t / 3.0 if i == j else 0.0)
+        for a in range(3):
+            tt = t[a, 0] * t[0, a] + t[a, 1] * t[1, a] + t[a, 2] * t[2, a]
+            tsts = ts[a, 0] * ts[0, a] + ts[a, 1] * ts[1, a] + ts[a, 2] * ts[2, a]
+            X = c1 * tr_t + c2 * t[a, a] * t[a, a] / tr_t
+            Y = i_e * (c3 * tt + c4 * tsts) / tr_t
+            c2max = max(c2max, (abs(X) + abs(Y)) / rho[p])
     return math.sqrt(c2max)

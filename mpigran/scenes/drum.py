@@ -77,9 +77,14 @@ def setup(job):
     return Scene(
         name="drum", dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
         recorder=motion_recorder(frame=motion),
-        fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS, generate=segs.generate, material="granular",
+        fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS + ("L",), postprocess=_postprocess, generate=segs.generate, material="granular",
         momentum=True, gravity=np.array([0.0, -g]),
         walls=default_walls(sc, mat, dx, R, motion),
         info={"radius": R, "fill_level": z_f, "omega": sc["omega"], "rho0": rho,
               "n_granular": n_gran, "settle_time": sc["settle_time"]},
     )
+
+
+def _postprocess(run_dir, job):
+    from ..analysis.drum import analyse
+    return analyse(run_dir, job)

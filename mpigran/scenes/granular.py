@@ -59,8 +59,8 @@ def default_walls(sc, mat, dx, height, motion):
 
 
 def motion_recorder(every=10, frame=None, front_axis=0):
-    """Time series of the granular body every ``every`` steps: kinetic energy,
-    max |v| (in the wall's rotating frame if ``frame`` = WallMotion), front position.
+    """Time series of the granular body every ``every`` steps: kinetic energy, max |v|,
+    max |v - v_wall| in the frame of ``frame`` (a WallMotion, drum) and the front position.
 
     Two small reductions per recorded step; rank 0 keeps the rows.
     """
@@ -70,13 +70,17 @@ def motion_recorder(every=10, frame=None, front_axis=0):
         g = p.owned("kind") == GRANULAR
         v = p.owned("v")[g]
         x = p.owned("x")[g]
-        if frame is not None:
-            v = v - frame.velocity(x, sim.t)
         m = p.owned("m")[g]
         sp2 = np.einsum("nd,nd->n", v, v)
+        vr = v - frame.velocity(x, sim.t) if frame is not None else v
+        sr2 = np.einsum("nd,nd->n", vr, vr)
         ke = float(reducer.sum(0.5 * float(np.dot(m, sp2))))
-        vmax, front = reducer.max(np.array([
+        vmax, vrmax, front = reducer.max(np.array([
             float(np.sqrt(sp2.max())) if len(sp2) else 0.0,
+            float(np.sqrt(sr2.max())) if len(sr2) else 0.0,
             float(x[:, front_axis].max()) if len(x) else -np.inf]))
-        return {"t": sim.t, "kinetic_energy": ke, "max_speed": vmax, "front": front}
+        row = {"t": sim.t, "kinetic_energy": ke, "max_speed": vmax, "front": front}
+        if frame is not None:
+            row["max_speed_rotating_frame"] = vrmax
+        return row
     return record

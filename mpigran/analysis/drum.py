@@ -1,0 +1,137 @@
+"""Rotating drum (SPEC 6.5): first avalanche, steady flowing depth and surface inclination.
+
+Method (time-averaged over the steady period, after the first avalanche + 1 s):
+* free surface: per chord bin, the highest granular particle (+ dx/2);
+  inclination = straight-line fit over 20-80 % of the chord;
+* flowing depth: along the normal to that line through the drum centre,
+  speed in the rotating frame |v - omega x r| of particles within one dx of
+  the normal, binned by depth below the surface; the flowing depth is where
+  it first falls below 10 % of its surface value; cross-checked by where
+  eta = 2 k_v sqrt(J2) falls below 10 % of its profile maximum.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .collapse import equivalent_viscosity, read_history
+from .plotting import pyplot, write_csv
+
+PAPER = {0.5: (0.046, 21.48), 1.0: (0.054, 22.43), 2.0: (0.065, 24.81)}   # depth m, angle deg
+
+
+def surface_line(x, z, dx, R):
+    """Fit z = a x + b to the free surface over 20-80 % of its chord; returns (a, b, xs, zs)."""
+    edges = np.arange(-R, R + dx, dx)
+    b = np.digitize(x, edges) - 1
+    xs, zs = [], []
+    for k in range(len(edges) - 1):
+        m = b == k
+        if m.sum() >= 1:
+            xs.append(0.5 * (edges[k] + edges[k + 1]))
+            zs.append(z[m].max() + 0.5 * dx)
+    xs, zs = np.array(xs), np.array(zs)
+    lo, hi = xs.min(), xs.max()
+    sel = (xs >= lo + 0.2 * (hi - lo)) & (xs <= lo + 0.8 * (hi - lo))
+    a, c = np.polyfit(xs[sel], zs[sel], 1)
+    return a, c, xs, zs
+
+
+def depth_profile(snap, omega, k_v, dx, a, c):
+    """Rotating-frame speed and eta vs depth along the surface normal through the centre."""
+    g = snap["kind"] == 0
+    x = snap["x"][g]
+    v = snap["v"][g]
+    vrel = v - omega * np.stack([-x[:, 1], x[:, 0]], axis=1)        # omega x r in (x, z)
+    sp = np.sqrt((vrel ** 2).sum(axis=1))
+    eta = equivalent_viscosity(snap["L"][g], k_v) if "L" in snap else np.zeros(len(sp))
+    nrm = np.array([-a, 1.0]) / math.hypot(a, 1.0)                  # upward surface normal
+    tang = np.array([nrm[1], -nrm[0]])
+    d_surf = c * nrm[1]                                              # surface offset along nrm
+    along = x @ tang
+    depth = d_surf - x @ nrm
+    m = np.abs(along) < dx
+    bins = np.floor(depth[m] / dx).astype(int)
+    keep = bins >= 0
+    nb = bins[keep].max() + 1 if keep.any() else 0
+    cnt = np.bincount(bins[keep], minlength=nb)
+    ok = cnt > 0
+    z = (np.arange(nb) + 0.5) * dx
+    s = np.bincount(bins[keep], sp[m][keep], minlength=nb)[ok] / cnt[ok]
+    e = np.bincount(bins[keep], eta[m][keep], minlength=nb)[ok] / cnt[ok]
+    return z[ok], s, e
+
+
+def first_below(z, f, frac):
+    """Depth where f first falls below 10 % of its surface value ("surface") or of its maximum."""
+    thr = 0.1 * (f[0] if len(f) else 0.0) if frac == "surface" else 0.1 * f.max()
+    idx = np.flatnonzero(f < thr)
+    return float(z[idx[0]]) if len(idx) else float("nan")
+
+
+def analyse(run_dir, job):
+    import mpigran
+    sc, mat = job["scene"], job["material"]
+    dx, R, omega, t_on = sc["dx"], sc["radius"], sc["omega"], sc["settle_time"]
+    hist = read_history(run_dir)
+    t, vmax = hist["t"], hist["max_speed"]
+    on = t > t_on
+    # first avalanche: the first lab-frame max-speed peak well above the rigid
+    # rotation's omega R that is the largest within +-0.3 s
+    ipk = None
+    tv, vv = t[on], vmax[on]
+    for k in range(1, len(vv) - 1):
+        win = (tv > tv[k] - 0.3) & (tv < tv[k] + 0.3)
+        if vv[k] > 1.5 * omega * R and vv[k] >= vv[win].max():
+            ipk = k
+            break
+    out = {"first_avalanche_t_s": float(tv[ipk]) if ipk is not None else None,
+           "first_avalanche_peak_speed": float(vv[ipk]) if ipk is not None else None}
+    run = mpigran.open_run(run_dir)
+    times = np.array(run.times)
+    t_steady = (tv[ipk] if ipk is not None else t_on) + 1.0
+    steady = [i for i in range(len(run)) if times[i] >= t_steady]
+    out["steady_from_s"] = float(t_steady)
+    out["steady_snapshots"] = len(steady)
+    if not steady:
+        out["note"] = "run too short for a steady period"
+        return out
+    angles, depths, depths_eta, prof_acc = [], [], [], []
+    for i in steady:
+        s = run[i]
+        g = s["kind"] == 0
+        a, c, _, _ = surface_line(s["x"][g, 0], s["x"][g, 1], dx, R)
+        angles.append(math.degrees(math.atan(abs(a))))
+        z, sp, eta = depth_profile(s, omega, mat["k_v"], dx, a, c)
+        depths.append(first_below(z, sp, "surface"))
+        depths_eta.append(first_below(z, eta, "max"))
+        prof_acc.append((z, sp, eta))
+    out.update({"inclination_deg": float(np.nanmean(angles)), "inclination_std": float(np.nanstd(angles)),
+                "flowing_depth_m": float(np.nanmean(depths)), "flowing_depth_std": float(np.nanstd(depths)),
+                "flowing_depth_eta_m": float(np.nanmean(depths_eta))})
+    if omega in PAPER:
+        pd, pa = PAPER[omega]
+        out.update({"paper_depth_m": pd, "paper_inclination_deg": pa,
+                    "depth_deviation_pct": 100 * (out["flowing_depth_m"] / pd - 1),
+                    "inclination_deviation_pct": 100 * (out["inclination_deg"] / pa - 1)})
+    write_csv(os.path.join(run_dir, "drum_timeseries.csv"), ["t", "max_speed", "max_speed_rotating_frame"],
+              zip(t, vmax, hist["max_speed_rotating_frame"]))
+    z, sp, eta = prof_acc[-1]
+    write_csv(os.path.join(run_dir, "drum_depth_profile.csv"), ["depth", "speed_rot", "eta"], zip(z, sp, eta))
+    plt = pyplot()
+    if plt is not None:
+        s = run[steady[-1]]
+        g = s["kind"] == 0
+        sp_all = np.sqrt(((s["v"][g] - omega * np.stack([-s["x"][g, 1], s["x"][g, 0]], axis=1)) ** 2).sum(1))
+        fig, ax = plt.subplots(1, 3, figsize=(13, 4))
+        ax[0].plot(t, vmax, label="lab frame"); ax[0].plot(t, hist["max_speed_rotating_frame"], label="rotating frame")
+        ax[0].set_xlabel("t (s)"); ax[0].set_ylabel("max granular speed (m/s)"); ax[0].legend(fontsize=7)
+        flowing = sp_all > 0.1 * sp_all.max()
+        ax[1].scatter(s["x"][g, 0], s["x"][g, 1], c=np.where(flowing, 1, 0), s=3, cmap="coolwarm")
+        ax[1].set_aspect("equal"); ax[1].set_title("flowing (red) / quasi-static (blue)", fontsize=8)
+        ax[2].plot(sp, z, "o-", ms=3); ax[2].invert_yaxis()
+        ax[2].set_xlabel("speed in rotating frame (m/s)"); ax[2].set_ylabel("depth below surface (m)")
+        fig.tight_layout(); fig.savefig(os.path.join(run_dir, "drum.png"), dpi=110); plt.close(fig)
+    return out
