@@ -44,7 +44,7 @@ def analyse(run_dir, job):
     below = slice(0, nz - 3)                      # below the top 3 particle layers
     out = {"max_rel_error_below_top3": float(np.abs(ratio[below] - 1).max()),
            "K0_mean_below_top3": float(np.mean(lay[below, 2] / lay[below, 1])),
-           "zigzag": zigzag(lay[:, 1]),
+           "zigzag": zigzag(lay[:, 1]), "zigzag_below_top3": zigzag(lay[below, 1]),
            "linear_fit_rel_residual": float(_linear_residual(lay[below, 0], lay[below, 1])),
            "max_speed": float(np.sqrt((s["v"][gr] ** 2).sum(axis=1)).max()), "t": float(run.times[-1])}
     write_csv(os.path.join(run_dir, "column_profile.csv"), ["z", "sigma_zz", "sigma_xx", "overburden"],

@@ -113,6 +113,8 @@ SCENE_KEYS = {
         "height": Key("float", 0.1, "m", "(0, inf)", help="column height"),
         "width": Key("float", 0.05, "m", "(0, inf)", periodic=True, help="column width, periodic along x"),
         "K0": Key("float", 0.5, "", "(0, 2]", help="geostatic initial stress ratio"),
+        "drop_height": Key("float", 0.0, "m", "[0, inf)",
+                           help="gap below the block at t = 0 (> 0: a stress-free block dropped onto the floor)"),
         "wall_layers": _WALLS,
     },
 }
@@ -190,7 +192,7 @@ SECTIONS = {
         "visc_C": Key("float", 0.125, "", "(0, inf)", help="viscous limit dt <= C h^2 / nu"),
         "regularise_interval": Key("int", 100, "steps", "[0, inf)",
                                    help="MLS stress filter every N steps; 0 = off (SPEC 2.3)"),
-        "regularise_weight": Key("str", "sph", choices=("sph", "hat"),
+        "regularise_weight": Key("str", "hat", choices=("sph", "hat"),
                                  help="MLS filter weight: the Wendland kernel, or a linear hat (damps 2dx modes more)"),
         "regularise_cond_max": Key("float", 1e4, "", "(1, inf)",
                                    help="leave a particle unfiltered where cond(MLS moment matrix) exceeds this"),

@@ -202,7 +202,7 @@ def _consistency(chk, job):
     dx, h = sc["dx"], sc["h_over_dx"] * sc["dx"]
     table = SCENE_KEYS[sc["kind"]]
     for key, spec in table.items():
-        if spec.unit == "m" and sc[key] < dx:
+        if spec.unit == "m" and spec.range.startswith("(") and sc[key] < dx:
             chk.fail("scene", key, f"geometry smaller than one particle: {sc[key]:g} m < dx = {dx:g} m")
         if spec.periodic and sc[key] < 4.0 * h:
             chk.fail("scene", key, f"periodic length {sc[key]:g} m shorter than two kernel "

@@ -38,9 +38,14 @@ def setup(job):
     g = sc["g"]
     segs = Segments()
 
+    z0 = sc.get("drop_height", 0.0)              # column only: a block dropped from z0
+
     def make_layer(local):
-        x = lattice(local, (nx, nz), (0.0, 0.0), dx)
-        sig = geostatic_stress(H - x[:, 1], rho, g, sc["K0"], mat["p_seed"], math.cos(theta))
+        x = lattice(local, (nx, nz), (0.0, z0), dx)
+        if z0 > 0:                                   # in free fall: stress-free (the seed)
+            sig = geostatic_stress(np.zeros(len(x)), rho, g, sc["K0"], mat["p_seed"])
+        else:
+            sig = geostatic_stress(H - x[:, 1], rho, g, sc["K0"], mat["p_seed"], math.cos(theta))
         return particles(x, GRANULAR, rho, dx, dim, sig)
 
     def make_floor(local):
@@ -49,7 +54,7 @@ def setup(job):
 
     segs.add("granular", nx * nz, make_layer)
     segs.add("floor", nx * nw, make_floor)
-    domain = Domain((0.0, -nw * dx), (Lx, H + 20.0 * H), (True, False))
+    domain = Domain((0.0, -nw * dx), (Lx, z0 + H + 20.0 * H), (True, False))
     gravity = g * np.array([math.sin(theta), -math.cos(theta)])
     return Scene(
         name=sc["kind"], dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
