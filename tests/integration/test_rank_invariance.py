@@ -16,6 +16,8 @@ JOBS = {
     "elastic_pulse": ["--set", "time.max_steps=120", "--set", "time.t_end=1.0",
                       "--set", "output.interval=1.0"],
     "simple_shear_e0890": ["--set", "time.t_end=1.0"],
+    # walls (fixed floor, back wall, gate), MLS filter every 50 steps, across rank boundaries
+    "collapse_quick": ["--set", "time.max_steps=150", "--set", "numerics.regularise_interval=50"],
 }
 FIELDS = ("x", "v", "rho", "sigma")
 
@@ -32,7 +34,7 @@ def test_rank_count_invariance(tmp_path, job):
         mpirun(n, ["run", f"jobs/{job}.toml", "--quiet", "--set", f"output.path={out}", *JOBS[job]])
         snaps[n] = _final(out)
     ref = snaps[1]
-    assert int(ref.attrs["step"]) >= 100 or job != "elastic_pulse"
+    assert int(ref.attrs["step"]) >= 100 or job == "simple_shear_e0890"
     for n in (2, 3, 4):
         assert snaps[n].attrs["step"] == ref.attrs["step"]
         for f in FIELDS:

@@ -30,22 +30,31 @@ def _compare(a, b):
     return out
 
 
-def test_restart_bit_identical_and_other_rank_count(tmp_path):
+RESTART_JOBS = {
+    "elastic_pulse": PULSE,
+    "collapse_quick": ["run", "jobs/collapse_quick.toml", "--quiet", "--set", "output.interval=1.0",
+                       "--set", "numerics.regularise_interval=40"],
+}
+
+
+@pytest.mark.parametrize("job", sorted(RESTART_JOBS))
+def test_restart_bit_identical_and_other_rank_count(tmp_path, job):
+    args = RESTART_JOBS[job]
     full, half = tmp_path / "full", tmp_path / "half"
-    mpirun(2, [*PULSE, "--set", f"output.path={full}", "--set", "time.max_steps=120"])
-    mpirun(2, [*PULSE, "--set", f"output.path={half}", "--set", "time.max_steps=60"])
+    mpirun(2, [*args, "--set", f"output.path={full}", "--set", "time.max_steps=120"])
+    mpirun(2, [*args, "--set", f"output.path={half}", "--set", "time.max_steps=60"])
     ck = half / "checkpoints"
     assert os.path.exists(ck / "latest")
     r2 = tmp_path / "restart2"
-    mpirun(2, [*PULSE, "--set", f"output.path={r2}", "--set", "time.max_steps=120", "--restart", ck])
+    mpirun(2, [*args, "--set", f"output.path={r2}", "--set", "time.max_steps=120", "--restart", ck])
     a, b = _final(full), _final(r2)
     assert a.attrs["step"] == b.attrs["step"] == 120
     for f in FIELDS:
         assert np.array_equal(by_id(a, f)[0], by_id(b, f)[0]), f"restart at 2 ranks not bit-identical in {f}"
     r3 = tmp_path / "restart3"
-    mpirun(3, [*PULSE, "--set", f"output.path={r3}", "--set", "time.max_steps=120", "--restart", ck])
+    mpirun(3, [*args, "--set", f"output.path={r3}", "--set", "time.max_steps=120", "--restart", ck])
     diff = _compare(a, _final(r3))
-    print("restart 2 -> 3 ranks, max rel diff by field:", diff)
+    print(f"{job}: restart 2 -> 3 ranks, max rel diff by field:", diff)
     assert max(diff.values()) <= 1e-10
 
 
