@@ -18,6 +18,8 @@ from ..element.loading import initial_stress, velocity_gradient
 from ..particles import GRANULAR, IMPOSED
 from .base import Scene, cells_along, lattice_block
 
+VOIGT_NAMES = ("xx", "yy", "zz", "yz", "xz", "xy")
+
 
 def setup(job):
     sc, mat = job["scene"], job["material"]
@@ -58,18 +60,21 @@ def setup(job):
                 "sigma_h": np.tile(sig0, (k, 1))}
 
     def recorder(sim, p, reducer):
-        """Block-mean stress history (total sigma), the element test's CSV row."""
+        """Block means of sigma (total) and sigma_h: the element test's history row."""
         g = p.owned("kind") == GRANULAR
-        s = p.owned("sigma")[g]
-        loc = np.concatenate(([g.sum()], s.sum(axis=0), [(mat["rho_s"] / p.owned("rho")[g] - 1).sum()]))
+        loc = np.concatenate(([g.sum()], p.owned("sigma")[g].sum(axis=0), p.owned("sigma_h")[g].sum(axis=0),
+                              [(mat["rho_s"] / p.owned("rho")[g] - 1).sum()]))
         tot = reducer.sum(loc)
         n = max(tot[0], 1.0)
-        m = tot[1:7] / n                      # Voigt (xx, yy, zz, yz, xz, xy)
+        m, mh = tot[1:7] / n, tot[7:13] / n         # Voigt (xx, yy, zz, yz, xz, xy)
         pm = -(m[0] + m[1] + m[2]) / 3.0
         dev = m[:3] + pm
         q = np.sqrt(1.5 * (dev @ dev + 2.0 * (m[3:] @ m[3:])))
-        return {"t": sim.t, "gamma": sim.gamma, "sigma_xx": m[0], "sigma_yy": m[1],
-                "sigma_zz": m[2], "sigma_xz": m[4], "p": pm, "q": q, "e": tot[7] / n}
+        row = {"t": sim.t, "gamma": sim.gamma, "sigma_xx": m[0], "sigma_yy": m[1],
+               "sigma_zz": m[2], "sigma_xz": m[4], "p": pm, "q": q, "e": tot[13] / n}
+        row.update({f"sigma_h_{c}": mh[k] for k, c in enumerate(VOIGT_NAMES)})
+        row.update({f"sigma_{c}_v6": m[k] for k, c in enumerate(VOIGT_NAMES)})
+        return row
 
     return Scene(
         name=sc["kind"], dim=dim, domain=domain, n_global=int(np.prod(counts)),
@@ -79,6 +84,48 @@ def setup(job):
         evolved=["x", "rho", "sigma_h"],
         generate=generate, material="granular", momentum=False,
         gravity=np.zeros(dim), imposed_velocity=imposed_velocity,
-        velocity_gradient=L_of_t, recorder=recorder,
+        velocity_gradient=L_of_t, recorder=recorder, postprocess=_postprocess,
         info={"buffer_layers": nb, "block_particles": n ** dim, "rho0": rho0},
     )
+
+
+def _postprocess(run_dir, job):
+    """element.csv (the driver's header), plots, and SPH vs stress point (peak, final state)."""
+    import csv
+    import os
+    from ..element import driver
+    with open(os.path.join(run_dir, "history.csv")) as fh:
+        rows = list(csv.DictReader(fh))
+    col = lambda k: np.array([float(r[k]) for r in rows])
+    res = {k: col(k) for k in ("t", "gamma", "p", "q", "e")}
+    res["sigma"] = np.stack([col(f"sigma_{c}_v6") for c in VOIGT_NAMES], axis=1)
+    res["sigma_h"] = np.stack([col(f"sigma_h_{c}") for c in VOIGT_NAMES], axis=1)
+    driver.write_csv(res, os.path.join(run_dir, "element.csv"))
+    files = driver.plot_element(res, job["scene"], job["material"], os.path.join(run_dir, "sph"))
+    el = job["element"]
+    ref = driver.integrate_point(job["material"], job["scene"], job["time"]["t_end"], method=el["method"],
+                                 rtol=el["rtol"], atol=el["atol"], n_out=max(len(rows), 200))
+    sxz = res["sigma"][:, 4]
+    k = int(np.argmax(sxz))
+    out = {"sph_peak_sigma_xz": float(sxz[k]), "sph_gamma_at_peak": float(res["gamma"][k]),
+           "sph_final": {n: float(res["sigma"][-1, i]) for i, n in ((0, "sigma_xx"), (1, "sigma_yy"),
+                                                                    (2, "sigma_zz"), (4, "sigma_xz"))},
+           "sph_final_p": float(res["p"][-1]), "stress_point": driver.summary(ref, job["scene"]),
+           "plots": files or "skipped (matplotlib not installed)"}
+    if job["scene"]["kind"] == "annular_shear":
+        from ..element.loading import shear_rate
+        sc = job["scene"]
+        j = np.array([0.5 * shear_rate(sc, t) for t in res["t"]])
+        at_hold = int(np.searchsorted(res["t"], min(sc["t_hold"], res["t"][-1]) - 1e-12))
+        out["sph_at_t_hold"] = {"sigma_xz": float(res["sigma"][at_hold, 4]),
+                                "sigma_zz": float(res["sigma"][at_hold, 2]),
+                                "sigma_h_xz": float(res["sigma_h"][at_hold, 4]),
+                                "sigma_h_zz": float(res["sigma_h"][at_hold, 2])}
+        ramp = (j > 1.2 * sc["j0"]) & (res["sigma"][:, 4] > 0)
+        if ramp.sum() > 10:
+            out["sph_loglog_slope_total_sigma_xz_vs_j"] = float(
+                np.polyfit(np.log(j[ramp]), np.log(res["sigma"][ramp, 4]), 1)[0])
+            out["ramp_j_range"] = [float(j[ramp].min()), float(j[ramp].max())]
+    sp = out["stress_point"]["final"]
+    out["final_sigma_xz_rel_diff"] = abs(out["sph_final"]["sigma_xz"] - sp["sigma_xz"]) / max(abs(sp["sigma_xz"]), 1e-300)
+    return out
