@@ -80,9 +80,9 @@ class Log:
             self.warn(w)
         self.info("\n".join(lines))
 
-    def progress(self, step, t, dt, t_end, wall_elapsed, particle_steps_per_s):
+    def progress(self, step, t, dt, t_end, wall_elapsed, particle_steps_per_s, t_start=0.0):
         """One line: step, t, dt, % done, wall time, ETA (from the mean rate so far)."""
-        frac = t / t_end if t_end > 0 else 0.0
+        frac = (t - t_start) / (t_end - t_start) if t_end > t_start else 0.0
         eta = wall_elapsed * (1.0 - frac) / frac if frac > 0 else float("inf")
         self.info(f"step {step:8d}  t {t:.6g} s  dt {dt:.3e} s  {100.0 * frac:5.1f}%  "
                   f"wall {_duration(wall_elapsed)}  ETA {_duration(max(eta, 0.0))}  "

@@ -114,82 +114,102 @@ class Simulation:
         return dt, red[2:]
 
     # -- loop -----------------------------------------------------------------
-    def run(self):
-        job, ctx, log = self.job, self.ctx, self.log
-        t_end = job["time"]["t_end"]
-        max_steps = job["time"]["max_steps"] or 2 ** 62
-        out_dt = job["output"]["interval"]
-        n_global = self.reducer.global_count(self.p.n_owned)
-        if n_global != self.scene.n_global:
-            raise StabilityError(f"built {n_global} particles, expected {self.scene.n_global}")
+    def start(self):
+        """Header, initial rates and time step (or the checkpoint's), first snapshot."""
+        job, log = self.job, self.log
+        self.n_global = self.reducer.global_count(self.p.n_owned)
+        if self.n_global != self.scene.n_global:
+            raise StabilityError(f"built {self.n_global} particles, expected {self.scene.n_global}")
         from .info import environment
-        log.header(job, n_global, ctx.size, environment())
-        eps = 1e-9 * out_dt
+        log.header(job, self.n_global, self.ctx.size, environment())
         if self.restored is None:
-            # Initial rates for the first time step.
             self._evaluate(self.t)
             self.dt, _ = self._global_dt()
             self.dt0 = self.dt
             self.out.write(self, self.p)
-            self.next_out = self.t + out_dt
+            self.next_out = self.t + job["output"]["interval"]
         else:
             # Continue exactly: the checkpoint's dt, dt0 and output schedule.
             st = self.restored
             self.dt, self.dt0, self.next_out = st["dt"], st["dt0"], st["next_out"]
             log.info(f"restarted from step {self.step}, t = {self.t:.6g} s")
+
+    def advance(self, t_end):
+        """One step: integrate, events, migrate, regularise, guards + next dt (one reduction).
+
+        Returns the reduced signal flag (> 0: a signal asked the run to stop).
+        """
+        dt = min(self.dt, t_end - self.t)
+        if self.events and self.events[0][0] > self.t:
+            dt = min(dt, self.events[0][0] - self.t)     # land exactly on an event
+        L0 = self._shear_rate(self.t)
+        self.scheme(self.p, self.fields, dt, self.t, self._evaluate, self._after_stage)
+        self.gamma += 0.5 * dt * (L0 + self._shear_rate(self.t + dt))
+        self.t += dt
+        self.step += 1
+        while self.events and self.t >= self.events[0][0] - 1e-12 * max(1.0, abs(self.t)):
+            self.events.pop(0)[1](self, self.p)
+        t0 = time.perf_counter()
+        self.halo.migrate(self.p)
+        self.evaluate.timers.add("halo", t0)
+        reg = self.num["regularise_interval"]
+        if reg > 0 and self.scene.material == "granular" and self.scene.momentum \
+                and self.step % reg == 0:
+            self.n_mls_skipped = self.evaluate.regularise(self.p)
+        bad = check_state(self.p, self.scene, self.job, self.step)
+        self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
+        if flags[0] > 0:
+            if bad is not None:
+                self.log.error(f"[rank {self.ctx.rank}] {bad}", all_ranks=True)
+            raise StabilityError(f"instability guard tripped at step {self.step}, "
+                                 f"t = {self.t:.6g} s; last good snapshot kept in "
+                                 f"{self.out.run_dir}")
+        if self.dt < self.num["dt_floor_ratio"] * self.dt0:
+            raise StabilityError(self._dt_floor_message())
+        self._record()
+        return flags[1]
+
+    def output_if_due(self, t_end):
+        out_dt = self.job["output"]["interval"]
+        eps = 1e-9 * out_dt
+        if self.t >= self.next_out - eps or self.t >= t_end - eps:
+            n_now = self.reducer.global_count(self.p.n_owned)
+            if n_now != self.n_global:
+                raise StabilityError(f"particle count changed: {n_now} != {self.n_global}")
+            self.out.write(self, self.p)
+            self.next_out += out_dt * max(1, math.floor((self.t - self.next_out) / out_dt) + 1)
+
+    def run(self):
+        job, log = self.job, self.log
+        t_end = job["time"]["t_end"]
+        max_steps = job["time"]["max_steps"] or 2 ** 62
+        self.start()
         wall0 = time.perf_counter()
         steps0 = self.step
         last_progress = wall0
         status = "completed"
         while self.t < t_end - 1e-12 * max(1.0, abs(t_end)) and self.step < max_steps:
-            dt = min(self.dt, t_end - self.t)
-            if self.events and self.events[0][0] > self.t:
-                dt = min(dt, self.events[0][0] - self.t)     # land exactly on an event
-            L0 = self._shear_rate(self.t)
-            self.scheme(self.p, self.fields, dt, self.t, self._evaluate, self._after_stage)
-            self.gamma += 0.5 * dt * (L0 + self._shear_rate(self.t + dt))
-            self.t += dt
-            self.step += 1
-            while self.events and self.t >= self.events[0][0] - 1e-12 * max(1.0, abs(self.t)):
-                self.events.pop(0)[1](self, self.p)
-            self.halo.migrate(self.p)
-            reg = self.num["regularise_interval"]
-            if reg > 0 and self.scene.material == "granular" and self.scene.momentum \
-                    and self.step % reg == 0:
-                self.n_mls_skipped = self.evaluate.regularise(self.p)
-            bad = check_state(self.p, self.scene, job, self.step)
-            self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
-            if flags[0] > 0:
-                if bad is not None:
-                    log.error(f"[rank {ctx.rank}] {bad}", all_ranks=True)
-                raise StabilityError(f"instability guard tripped at step {self.step}, "
-                                     f"t = {self.t:.6g} s; last good snapshot kept in "
-                                     f"{self.out.run_dir}")
-            if self.dt < self.num["dt_floor_ratio"] * self.dt0:
-                raise StabilityError(self._dt_floor_message())
-            self._record()
-            if self.t >= self.next_out - eps or self.t >= t_end - eps:
-                n_now = self.reducer.global_count(self.p.n_owned)
-                if n_now != n_global:
-                    raise StabilityError(f"particle count changed: {n_now} != {n_global}")
-                self.out.write(self, self.p)
-                self.next_out += out_dt * max(1, math.floor((self.t - self.next_out) / out_dt) + 1)
+            signalled = self.advance(t_end)
+            self.output_if_due(t_end)
             now = time.perf_counter()
             if now - last_progress > job["output"]["progress_interval"]:
                 last_progress = now
-                rate = n_global * (self.step - steps0) / max(now - wall0, 1e-9)
-                log.progress(self.step, self.t, self.dt, t_end, now - wall0, rate)
-            if flags[1] > 0:
-                status = f"stopped by signal {int(flags[1])}"
+                rate = self.n_global * (self.step - steps0) / max(now - wall0, 1e-9)
+                log.progress(self.step, self.t, self.dt, t_end, now - wall0, rate,
+                             t_start=self.scene.t_start)
+            if signalled > 0:
+                status = f"stopped by signal {int(signalled)}"
                 break
-        wall = time.perf_counter() - wall0
+        return self.finish(time.perf_counter() - wall0, status)
+
+    def finish(self, wall, status):
         if self.out.last_step != self.step:
             self.out.write(self, self.p)          # the final state is always written
         self.out.checkpoint(self)
-        summary = self._summary(wall, n_global, status)
+        summary = self._summary(wall, self.n_global, status)
         self.out.finish(self, summary, self.history)
-        log.info(f"{status}: {self.step} steps, t = {self.t:.6g} s, wall {wall:.2f} s, "
-                 f"{summary['particle_steps_per_s']:.3g} particle-steps/s")
+        self.log.info(f"{status}: {self.step} steps, t = {self.t:.6g} s, wall {wall:.2f} s, "
+                      f"{summary['particle_steps_per_s']:.3g} particle-steps/s")
         return summary
 
     def _shear_rate(self, t):

@@ -167,3 +167,21 @@ def wall_repulsion(pi, pj, kind, x, r0, D, p1, p2, n_owned, dv):
             dv[f, a] += mag * (x[f, a] - x[b, a])
         n_active += 1
     return n_active
+
+
+@njit(cache=True, fastmath=False)
+def wall_pairs(pi, pj, w, kind, out_i, out_j, out_w):
+    """Compact the pairs joining a WALL and a GRANULAR particle (either order) -> count.
+
+    The wall kernels then loop over this short list instead of every pair.
+    """
+    n = 0
+    for k in range(pi.shape[0]):
+        ki = kind[pi[k]]
+        kj = kind[pj[k]]
+        if (ki == WALL and kj == GRANULAR) or (ki == GRANULAR and kj == WALL):
+            out_i[n] = pi[k]
+            out_j[n] = pj[k]
+            out_w[n] = w[k]
+            n += 1
+    return n

@@ -49,11 +49,14 @@ class RateEvaluator:
         self.n_fallback = 0
         self.n_pairs = 0
         self._scratch_n = -1
+        self._w, self._gw = np.empty(0), np.empty((0, scene.dim))
         self.walls = scene.walls
         if self.walls is not None:
             # Only scenes with walls import (and so compile) the wall kernels.
             from . import boundaries
             self._bnd = boundaries
+            self._wi = self._wj = np.empty(0, np.int32)   # wall-granular pair sub-list
+            self._ww = np.empty(0)
 
     def _scratch(self, n):
         if n != self._scratch_n:
@@ -75,15 +78,23 @@ class RateEvaluator:
         t0 = tm.add("halo", t0)
         pi, pj = self.pairs.find(p.x, p.n_owned, self.radius)
         self.n_pairs = len(pi)
-        w, gradw = pair_kernel(p.x, pi, pj, self.h, self.dim)
+        if len(self._w) < len(pi):                   # pair buffers reused across calls
+            self._w, self._gw = np.empty(2 * len(pi)), np.empty((2 * len(pi), self.dim))
+        w, gradw = pair_kernel(p.x, pi, pj, self.h, self.dim,
+                               out=(self._w[:len(pi)], self._gw[:len(pi)]))
         t0 = tm.add("neighbours", t0)
 
         n = p.n_owned
         if self.walls is not None:
             # SPEC 5: no-slip wall velocity mirrored about the rigid wall motion,
             # then pushed to the ghosts of the other ranks.
+            if len(self._wi) < len(pi):
+                self._wi, self._wj = np.empty(len(pi), np.int32), np.empty(len(pi), np.int32)
+                self._ww = np.empty(len(pi))
+            nw = self._bnd.wall_pairs(pi, pj, w, p.kind, self._wi, self._wj, self._ww)
+            wi, wj, ww = self._wi[:nw], self._wj[:nw], self._ww[:nw]
             u, c, om = self.walls.motion.rigid(t, self.dim)
-            self._bnd.wall_velocity(pi, pj, w, p.kind, p.x, p.v, n, u, c, om, p.v)
+            self._bnd.wall_velocity(wi, wj, ww, p.kind, p.x, p.v, n, u, c, om, p.v)
             self.halo.refresh(p, ["v"])
             t0 = tm.add("walls", t0)
         self._scratch(n)
@@ -113,7 +124,7 @@ class RateEvaluator:
         t0 = tm.add("halo", t0)
         if self.walls is not None:
             g_minus_a = self.gravity - self.walls.motion.acceleration(p.owned("x"), t)
-            self._bnd.wall_stress(pi, pj, w, p.kind, p.x, p.rho, p.sigma, n, g_minus_a)
+            self._bnd.wall_stress(wi, wj, ww, p.kind, p.x, p.rho, p.sigma, n, g_minus_a)
             t0 = tm.add("walls", t0)
             self.halo.refresh(p, ["sigma"])
             t0 = tm.add("halo", t0)
@@ -123,7 +134,7 @@ class RateEvaluator:
         t0 = tm.add("rates", t0)
         if self.walls is not None and self.num["wall_repulsion"]:
             wl = self.walls
-            self._bnd.wall_repulsion(pi, pj, p.kind, p.x, wl.r0, wl.strength, wl.p1, wl.p2, n, dv)
+            self._bnd.wall_repulsion(wi, wj, p.kind, p.x, wl.r0, wl.strength, wl.p1, wl.p2, n, dv)
             t0 = tm.add("walls", t0)
         dv += self.gravity
         dv[kind != GRANULAR] = 0.0      # walls / imposed particles do not accelerate

@@ -1,0 +1,128 @@
+"""One benchmark case (run under mpirun by scripts/bench): the full granular step.
+
+A block under gravity on a no-slip floor of dummy particles (periodic in x):
+hypoplastic + Bagnold, renormalisation, walls, predictor-corrector, MLS filter
+at its default interval. It is driven through the same ``Simulation`` as
+``mpigran run`` (start / advance), so what is timed is what users run.
+
+    python -m mpigran.bench --n 100000 --steps 5 --json out.json
+
+Prints nothing but the JSON (rank 0); scripts/bench makes the table.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import statistics
+import tempfile
+import time
+
+
+def job_for(n, dx=0.002, h_over_dx=2.0):
+    """A column job with about n granular particles (2:1 wide), in SI."""
+    nx = max(int(round(math.sqrt(2.0 * n))), 40)
+    nz = max(int(round(n / nx)), 10)
+    return {
+        "scene": {"kind": "column", "dx": dx, "h_over_dx": h_over_dx, "width": nx * dx,
+                  "height": nz * dx, "K0": 0.5, "wall_layers": 4},
+        "material": {"preset": "table4", "e0": 0.8966},
+        "numerics": {"chi": 1.0, "c": 40.0},
+        "time": {"t_end": 1e3},
+        "output": {"interval": 1e3, "xdmf": False, "plots": False,
+                   "fields": ["id", "x", "v", "rho", "e", "sigma", "p"]},
+    }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, required=True, help="granular particles (approx.)")
+    ap.add_argument("--steps", type=int, default=5, help="measured steps (median reported)")
+    ap.add_argument("--warmup", type=int, default=2)
+    ap.add_argument("--h-over-dx", type=float, default=2.0)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+
+    from .jobfile import resolve_dict
+    from .log import Log
+    from .parallel.context import ParallelContext
+    from .simulation import Simulation
+    ctx = ParallelContext.world()
+    tmp = tempfile.mkdtemp(prefix="mpigran-bench-") if ctx.rank == 0 else None
+    tmp = ctx.comm.bcast(tmp, root=0)
+    d = job_for(a.n, h_over_dx=a.h_over_dx)
+    d["output"]["path"] = os.path.join(tmp, "run")
+    job = resolve_dict(d, name="bench")
+    log = Log(ctx.rank, quiet=True)
+    rss0 = _rss_now()                             # baseline: interpreter, numpy, numba, MPI
+    t0 = time.perf_counter()
+    sim = Simulation(job, ctx, log)
+    t_build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim.start()                                   # first evaluation: loads / compiles kernels
+    t_first = time.perf_counter() - t0
+    for _ in range(a.warmup):
+        sim.advance(1e9)
+    sim.evaluate.timers.clear()
+    sim.halo.reset_counters()
+    step_times = []
+    for _ in range(a.steps):
+        ctx.barrier()
+        t0 = time.perf_counter()
+        sim.advance(1e9)
+        ctx.barrier()
+        step_times.append(time.perf_counter() - t0)
+    phases = {k: v / a.steps for k, v in sim.evaluate.timers.items()}
+    t0 = time.perf_counter()
+    sim.out.write(sim, sim.p)
+    t_snap = time.perf_counter() - t0
+    rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+    red = sim.reducer
+    n_loc = sim.p.n_owned
+    halo_bytes = sum(c.get("bytes", 0) for c in sim.halo.counters.values()) / a.steps
+    # per-rank figures -> max over ranks (the slowest rank sets the pace)
+    vals = red.max([(rss_peak - rss0) / max(n_loc, 1), t_first, t_snap, halo_bytes, rss_peak])
+    phase_names = sorted(phases)
+    ph = red.max([phases[k] for k in phase_names]) if phase_names else []
+    med = statistics.median(step_times)
+    n_global = sim.n_global
+    out = {
+        "ranks": ctx.size, "particles": n_global, "granular_target": a.n, "h_over_dx": a.h_over_dx,
+        "steps_measured": a.steps, "step_median_s": med, "step_times_s": step_times,
+        "particle_steps_per_s": n_global / med,
+        "particle_steps_per_s_per_core": n_global / med / ctx.size,
+        "phase_s_per_step": dict(zip(phase_names, map(float, ph))),
+        "snapshot_write_s": float(vals[2]), "first_evaluation_s": float(vals[1]),
+        "build_s": t_build,
+        "peak_rss_bytes_per_particle": float(vals[0]), "peak_rss_bytes": float(vals[4]),
+        "halo_bytes_per_step": float(vals[3]), "dt_s": sim.dt,
+        "pairs_per_particle": sim.evaluate.n_pairs / max(n_loc, 1),
+    }
+    out["phase_s_per_step"]["integrate+other"] = max(
+        0.0, med - sum(out["phase_s_per_step"].values()))
+    out["output_share_at_default_interval"] = _output_share(job, sim.dt, med, out["snapshot_write_s"])
+    if ctx.rank == 0:
+        text = json.dumps(out, indent=1)
+        if a.json:
+            with open(a.json, "w") as fh:
+                fh.write(text)
+        print(text)
+
+
+def _output_share(job, dt, step_s, snap_s):
+    """Snapshot share of run time at the job schema's default interval (t_end / 20 of a 1 s run)."""
+    interval = 1.0 / 20.0
+    steps_between = max(interval / dt, 1.0)
+    return snap_s / (snap_s + steps_between * step_s)
+
+
+def _rss_now():
+    """Current resident set size in bytes (Linux /proc)."""
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""Driver of scripts/bench: runs mpigran.bench cases under mpirun and prints the table."""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+TOP = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PY = os.path.join(TOP, ".venv", "bin", "python")
+
+
+def mpirun(n):
+    cmd = ["mpirun", "-n", str(n)]
+    if os.geteuid() == 0:
+        cmd.insert(1, "--allow-run-as-root")
+    if n > (os.cpu_count() or 1):
+        cmd.insert(1, "--oversubscribe")
+    return cmd
+
+
+def case(n_ranks, n, steps, h_over_dx):
+    cmd = mpirun(n_ranks) + [PY, "-m", "mpigran.bench", "--n", str(n), "--steps", str(steps),
+                             "--h-over-dx", str(h_over_dx)]
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=TOP, env=dict(os.environ))
+    if res.returncode != 0:
+        sys.exit(f"bench case failed: {' '.join(cmd)}\n{res.stderr}")
+    return json.loads(res.stdout)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", default=os.path.join(TOP, "runs", "bench", "bench.json"))
+    ap.add_argument("--h-over-dx", type=float, default=2.0)
+    a = ap.parse_args()
+    steps = 5
+    if a.quick:
+        plan = [(1, 10_000), (1, 20_000), (2, 20_000), (2, 40_000)]
+    else:
+        plan = [(1, 10_000), (1, 100_000), (1, 1_000_000), (2, 100_000), (2, 1_000_000), (2, 200_000)]
+    t0 = time.time()
+    results = []
+    for r, n in plan:
+        results.append(case(r, n, steps, a.h_over_dx))
+        print(f"  done: {r} rank(s), {results[-1]['particles']} particles", file=sys.stderr)
+    os.makedirs(os.path.dirname(a.json), exist_ok=True)
+    with open(a.json, "w") as fh:
+        json.dump({"h_over_dx": a.h_over_dx, "cases": results}, fh, indent=1)
+    print(f"mpigran benchmark: full granular step, 2-D, float64, h/dx = {a.h_over_dx}, "
+          f"median of {steps} steps after 2 warm-up steps")
+    phases = ["neighbours", "renormalisation", "rates", "constitutive", "walls", "regularise",
+              "halo", "integrate+other"]
+    print(f"{'ranks':>5} {'particles':>10} {'pairs/p':>7} {'step (s)':>9} {'Mps/s/core':>10} "
+          f"{'B/particle':>10} {'snap %':>6}  phase shares (% of step)")
+    for c in results:
+        med = c["step_median_s"]
+        sh = " ".join(f"{k}={100 * c['phase_s_per_step'].get(k, 0.0) / med:.0f}" for k in phases)
+        print(f"{c['ranks']:>5} {c['particles']:>10} {c['pairs_per_particle']:>7.1f} {med:>9.4f} "
+              f"{c['particle_steps_per_s_per_core'] / 1e6:>10.3f} {c['peak_rss_bytes_per_particle']:>10.0f} "
+              f"{100 * c['output_share_at_default_interval']:>6.2f}  {sh}")
+    by = {(c["ranks"], c["granular_target"]): c for c in results}
+    for n in sorted({n for _, n in plan}):
+        if (1, n) in by and (2, n) in by:
+            eff = by[(1, n)]["step_median_s"] / (2 * by[(2, n)]["step_median_s"])
+            print(f"strong scaling 1 -> 2 ranks at {by[(1, n)]['particles']} particles: efficiency {100 * eff:.1f} %")
+    for n in sorted({n for _, n in plan}):
+        if (1, n) in by and (2, 2 * n) in by:
+            eff = by[(1, n)]["step_median_s"] / by[(2, 2 * n)]["step_median_s"]
+            print(f"weak scaling 1 -> 2 ranks ({by[(1, n)]['particles']} per rank): efficiency {100 * eff:.1f} %")
+    c = results[0]
+    print(f"first evaluation (Numba cache load + first call) at {c['particles']} particles: "
+          f"{c['first_evaluation_s']:.2f} s")
+    print(f"results: {a.json}; total {time.time() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
