@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..particles import WALL
+
 
 class ElasticStage:
     """Isotropic linear elasticity, Jaumann rate (verification material)."""
@@ -25,7 +27,7 @@ class ElasticStage:
         p.owned("sigma")[...] = p.owned("sigma_h")
 
     def after_stage(self, p):
-        pass
+        p.owned("sigma")[...] = p.owned("sigma_h")      # total stress at the updated state
 
     def wave_speed(self, p):
         rho = p.owned("rho")
@@ -56,6 +58,9 @@ class GranularStage:
         from ..materials.unified import constitutive_update
         constitutive_update(p.owned("sigma_h"), p.owned("L"), p.owned("rho"), self.rho_s,
                             self.prm, p.owned("dsigma_h"), p.owned("sigma"))
+        # sigma_v of this evaluation, so that after the update the total stress can be
+        # rebuilt from the new sigma_h (outputs then show sigma at t^{n+1}, not mid-step)
+        self.sigma_v = p.owned("sigma") - p.owned("sigma_h")
 
     def after_stage(self, p):
         from ..materials.hypoplastic import apply_tension_cutoff
@@ -70,6 +75,15 @@ class GranularStage:
         if hi.any():
             self.counts["cap_e_min"] += int(hi.sum())
             rho[hi] = self.rho_max
+        self._total_stress(p)
+
+    def _total_stress(self, p):
+        """sigma = sigma_h (just updated) + sigma_v (last evaluation); walls keep theirs."""
+        sv = getattr(self, "sigma_v", None)
+        if sv is None or len(sv) != p.n_owned:
+            return
+        keep = p.owned("kind") != WALL
+        p.owned("sigma")[keep] = p.owned("sigma_h")[keep] + sv[keep]
 
     def wave_speed(self, p):
         from ..materials.unified import p_wave_speed_bound
