@@ -35,12 +35,17 @@ def density_function(tr_t, e, prm):
 @njit(cache=True, fastmath=False)
 def rate_given_ie(t33, l33, i_e, c1, c2, c3, c4, out33):
     """dT/dt of eqs. 3-4 for a given density factor I_e (written to out33)."""
+    _rate_given_ie(t33, l33, i_e, c1, c2, c3, c4, out33,
+                   np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)))
+
+
+@njit(cache=True, fastmath=False)
+def _rate_given_ie(t33, l33, i_e, c1, c2, c3, c4, out33, d, w, ts):
+    """rate_given_ie with caller-owned scratch d, w, ts [3, 3] (no allocation per particle)."""
     tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
     if abs(tr_t) < TR_TINY:
         out33[:, :] = 0.0
         return
-    d = np.empty((3, 3))   # strain rate D = sym L
-    w = np.empty((3, 3))   # spin W = skew L
     for i in range(3):
         for j in range(3):
             d[i, j] = 0.5 * (l33[i, j] + l33[j, i])
@@ -52,7 +57,7 @@ def rate_given_ie(t33, l33, i_e, c1, c2, c3, c4, out33):
             norm_d += d[i, j] * d[i, j]
             tr_td += t33[i, j] * d[j, i]
     norm_d = math.sqrt(norm_d)
-    ts = t33.copy()        # deviator T*
+    ts[:, :] = t33         # deviator T*
     third = tr_t / 3.0
     for i in range(3):
         ts[i, i] -= third
@@ -78,6 +83,14 @@ def hypoplastic_rate(t33, l33, e, prm, out33):
     tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
     i_e = density_function(tr_t, e, prm)
     rate_given_ie(t33, l33, i_e, prm[I_C1], prm[I_C2], prm[I_C3], prm[I_C4], out33)
+
+
+@njit(cache=True, fastmath=False)
+def hypoplastic_rate_scratch(t33, l33, e, prm, out33, d, w, ts):
+    """hypoplastic_rate with caller-owned scratch (array kernels: one allocation per call)."""
+    tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
+    i_e = density_function(tr_t, e, prm)
+    _rate_given_ie(t33, l33, i_e, prm[I_C1], prm[I_C2], prm[I_C3], prm[I_C4], out33, d, w, ts)
 
 
 @njit(cache=True, fastmath=False)

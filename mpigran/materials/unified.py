@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from .bagnold import bagnold_stress
-from .hypoplastic import density_function, rate_given_ie, hypoplastic_rate
+from .hypoplastic import density_function, rate_given_ie, hypoplastic_rate, hypoplastic_rate_scratch
 from .params import (I_BAGNOLD, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
                      I_RHO_S, I_TAN_AI)
 from .voigt import from_33, to_33
@@ -22,11 +22,12 @@ def constitutive_update(sigma_h, l, rho, rho_s, prm, out_dsig_h, out_sigma):
     t33 = np.empty((3, 3))
     r33 = np.empty((3, 3))
     v33 = np.empty((3, 3))
+    d, w, ts = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))   # scratch, once per call
     bag = prm[I_BAGNOLD] != 0.0
     for p in range(sigma_h.shape[0]):
         e = rho_s / rho[p] - 1.0                      # SPEC 3.4
         to_33(sigma_h[p], t33)
-        hypoplastic_rate(t33, l[p], e, prm, r33)
+        hypoplastic_rate_scratch(t33, l[p], e, prm, r33, d, w, ts)
         from_33(r33, out_dsig_h[p])
         if bag:
             tr_h = sigma_h[p, 0] + sigma_h[p, 1] + sigma_h[p, 2]
