@@ -43,9 +43,20 @@ def _load(args):
     return job
 
 
+def _check_scene(job, args):
+    """Scene geometry checks (lattice fits, dimensions): the scene set-up builds no particles."""
+    from .scenes import SceneError, setup_scene
+    try:
+        setup_scene(job)
+    except SceneError as exc:
+        _say(f"error: {args.job}: {exc}", sys.stderr)
+        return False
+    return True
+
+
 def _cmd_run(args):
     job = _load(args)
-    if job is None:
+    if job is None or not _check_scene(job, args):
         return EXIT_JOB_ERROR
     from .simulation import run_job   # heavy (numba, mpi4py): only after the job is known good
     run_job(job, restart=args.restart, quiet=args.quiet, log_file=args.log)
@@ -54,7 +65,7 @@ def _cmd_run(args):
 
 def _cmd_check(args):
     job = _load(args)
-    if job is None:
+    if job is None or not _check_scene(job, args):
         return EXIT_JOB_ERROR
     _say(f"OK: {summary(job)}")
     return 0

@@ -6,21 +6,14 @@ import subprocess
 import sys
 import time
 
+from mpigran.launch import mpirun_command
+
 TOP = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = os.path.join(TOP, ".venv", "bin", "python")
 
 
-def mpirun(n):
-    cmd = ["mpirun", "-n", str(n)]
-    if os.geteuid() == 0:
-        cmd.insert(1, "--allow-run-as-root")
-    if n > (os.cpu_count() or 1):
-        cmd.insert(1, "--oversubscribe")
-    return cmd
-
-
 def case(n_ranks, n, steps, h_over_dx):
-    cmd = mpirun(n_ranks) + [PY, "-m", "mpigran.bench", "--n", str(n), "--steps", str(steps),
+    cmd = mpirun_command(n_ranks) + [PY, "-m", "mpigran.bench", "--n", str(n), "--steps", str(steps),
                              "--h-over-dx", str(h_over_dx)]
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=TOP, env=dict(os.environ))
     if res.returncode != 0:

@@ -35,10 +35,8 @@ def mpirun(n, args, timeout=300, cwd=ROOT, check=True, env_extra=None):
     """``mpirun -n n python -m mpigran ARGS`` with a hard timeout (a hang fails)."""
     if shutil.which("mpirun") is None:
         pytest.skip("mpirun not found")
-    cmd = ["mpirun", "--oversubscribe", "-n", str(n)]
-    if os.geteuid() == 0:
-        cmd.insert(1, "--allow-run-as-root")
-    cmd += [PY, "-m", "mpigran", *map(str, args)]
+    from mpigran.launch import mpirun_command
+    cmd = mpirun_command(n) + [PY, "-m", "mpigran", *map(str, args)]
     env = dict(os.environ)
     env.update(env_extra or {})
     res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)

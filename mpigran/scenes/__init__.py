@@ -15,10 +15,16 @@ SCENES = {
 }
 
 
+class SceneError(ValueError):
+    """A job the schema accepts but whose geometry the scene cannot build (named key + problem)."""
+
+
 def setup_scene(job):
     kind = job["scene"]["kind"]
     if kind not in SCENES:
-        raise NotImplementedError(
-            f"[scene] kind '{kind}' is declared but has no implementation yet "
-            f"(implemented: {', '.join(sorted(SCENES))})")
-    return importlib.import_module(SCENES[kind]).setup(job)
+        raise SceneError(f"[scene] kind '{kind}' is declared but has no implementation yet "
+                         f"(implemented: {', '.join(sorted(SCENES))})")
+    try:
+        return importlib.import_module(SCENES[kind]).setup(job)
+    except (ValueError, NotImplementedError) as exc:
+        raise SceneError(str(exc)) from None

@@ -56,5 +56,5 @@ def lattice_block(id_lo, id_hi, counts, origin, dx):
 def cells_along(length, dx, what):
     n = int(round(length / dx))
     if n < 1 or abs(n * dx - length) > 1e-9 * max(length, dx):
-        raise ValueError(f"{what} = {length} m is not a whole number of particle spacings dx = {dx} m")
+        raise ValueError(f"[scene] key '{what}' = {length} m is not a whole number of particle spacings dx = {dx} m")
     return n

@@ -15,26 +15,20 @@ import numpy as np
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene, cells_along
-from .granular import EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
+from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
 from .segments import Segments, lattice
 
 
 def setup(job):
     from ..physics.wall_motion import WallMotion
     sc, mat = job["scene"], job["material"]
-    dim, dx = sc["dim"], sc["dx"]
-    if dim != 2:
-        raise NotImplementedError("[scene] kind 'collapse' is implemented in 2-D only")
-    h = sc["h_over_dx"] * dx
+    dim, dx, h, nw = prologue(sc)
     W, H, Lf = sc["pile_width"], sc["pile_height"], sc["floor_length"]
-    nx = cells_along(W, dx, "[scene] pile_width")
-    nz = cells_along(H, dx, "[scene] pile_height")
-    nf = cells_along(Lf, dx, "[scene] floor_length")
-    nw = sc["wall_layers"]
-    if nw * dx < 2.0 * h:
-        raise ValueError(f"[scene] wall_layers = {nw}: walls ({nw * dx:g} m) must be >= 2h = {2 * h:g} m")
+    nx = cells_along(W, dx, "pile_width")
+    nz = cells_along(H, dx, "pile_height")
+    nf = cells_along(Lf, dx, "floor_length")
     if Lf < 1.5 * W:
-        raise ValueError(f"[scene] floor_length = {Lf} m must be at least 1.5 x pile_width")
+        raise ValueError(f"[scene] key 'floor_length' = {Lf} m: must be at least 1.5 x pile_width")
     phi = mat.get("phi") or math.radians(22.0)
     K0 = sc["K0"] if sc.get("K0") is not None else 1.0 - math.sin(phi)
     rho, g = bulk_density(mat), sc["g"]

@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene
-from .granular import EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
+from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
 from .segments import Segments
 
 
@@ -48,13 +48,8 @@ def ring_layout(R, dx, nw, z_f):
 def setup(job):
     from ..physics.wall_motion import WallMotion
     sc, mat = job["scene"], job["material"]
-    dim, dx = sc["dim"], sc["dx"]
-    if dim != 2:
-        raise NotImplementedError("[scene] kind 'drum' is implemented in 2-D only")
-    h = sc["h_over_dx"] * dx
-    R, nw, g = sc["radius"], sc["wall_layers"], sc["g"]
-    if nw * dx < 2.0 * h:
-        raise ValueError(f"[scene] wall_layers = {nw}: the drum wall must be >= 2h = {2 * h:g} m thick")
+    dim, dx, h, nw = prologue(sc)
+    R, g = sc["radius"], sc["g"]
     rho = bulk_density(mat)
     z_f = fill_level(R, sc["fill"])
     segs = Segments()

@@ -26,8 +26,8 @@ def setup(job):
     dim, dx = sc["dim"], sc["dx"]
     h = sc["h_over_dx"] * dx
     length, width = sc["length"], sc["width"]
-    nx = cells_along(length, dx, "[scene] length")
-    nw = cells_along(width, dx, "[scene] width")
+    nx = cells_along(length, dx, "length")
+    nw = cells_along(width, dx, "width")
     counts = (nx,) + (nw,) * (dim - 1)
     lo = np.zeros(dim)
     hi = np.array([length] + [width] * (dim - 1))

@@ -26,7 +26,7 @@ def setup(job):
     dim, dx = sc["dim"], sc["dx"]
     h = sc["h_over_dx"] * dx
     size = sc["size"]
-    n = cells_along(size, dx, "[scene] size")
+    n = cells_along(size, dx, "size")
     nb = int(math.ceil(2.0 * h / dx - 1e-12))        # buffer layers: >= 2h
     nz = n + 2 * nb
     counts = (n, nz) if dim == 2 else (n, n, nz)

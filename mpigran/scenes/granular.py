@@ -25,6 +25,19 @@ class Walls:
     p2: int = 4
 
 
+def prologue(sc):
+    """(dim, dx, h, wall_layers) of a 2-D wall scene, with the checks every such scene needs."""
+    dim, dx = sc["dim"], sc["dx"]
+    if dim != 2:
+        raise NotImplementedError(f"[scene] key 'dim': kind '{sc['kind']}' is implemented in 2-D only")
+    h = sc["h_over_dx"] * dx
+    nw = sc["wall_layers"]
+    if nw * dx < 2.0 * h:
+        raise ValueError(f"[scene] key 'wall_layers' = {nw}: walls ({nw * dx:g} m) must be at least "
+                         f"2h = {2 * h:g} m thick")
+    return dim, dx, h, nw
+
+
 def bulk_density(mat):
     """rho = rho_s / (1 + e0) (SPEC 3.4)."""
     return mat["rho_s"] / (1.0 + mat["e0"])

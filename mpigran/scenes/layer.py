@@ -14,26 +14,19 @@ import numpy as np
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene, cells_along
-from .granular import EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
+from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
 from .segments import Segments, lattice
 
 
 def setup(job):
     from ..physics.wall_motion import WallMotion
     sc, mat = job["scene"], job["material"]
-    dim, dx = sc["dim"], sc["dx"]
-    if dim != 2:
-        raise NotImplementedError(f"[scene] kind '{sc['kind']}' is implemented in 2-D only")
-    h = sc["h_over_dx"] * dx
+    dim, dx, h, nw = prologue(sc)
     H = sc["height"]
     Lx = sc["length"] if sc["kind"] == "incline" else sc["width"]
     theta = math.radians(sc.get("theta_deg", 0.0))
-    nx = cells_along(Lx, dx, "[scene] length")
-    nz = cells_along(H, dx, "[scene] height")
-    nw = sc["wall_layers"]
-    if nw * dx < 2.0 * h:
-        raise ValueError(f"[scene] wall_layers = {nw}: the floor ({nw * dx:g} m) must be at least "
-                         f"2h = {2 * h:g} m thick")
+    nx = cells_along(Lx, dx, "length" if sc["kind"] == "incline" else "width")
+    nz = cells_along(H, dx, "height")
     rho = bulk_density(mat)
     g = sc["g"]
     segs = Segments()

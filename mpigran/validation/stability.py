@@ -9,7 +9,8 @@ import sys
 
 import numpy as np
 
-from .study import TOP, _mpirun
+from ..launch import mpirun_command
+from .study import TOP
 
 SHEAR = "jobs/simple_shear_e0890.toml"
 T1 = ["time.t_end=3.0"]                      # gamma = 0.03 at L_xz = 0.01 1/s
@@ -50,7 +51,7 @@ def run_all(root, docs, log=print):
     rows = []
     for title, job, sets, ranks in CASES:
         out = os.path.join(root, "stability", title.split(":")[0].replace(" ", "_").replace("/", "")[:40])
-        cmd = _mpirun(ranks) + [sys.executable, "-m", "mpigran", "run", job, "--quiet",
+        cmd = mpirun_command(ranks) + [sys.executable, "-m", "mpigran", "run", job, "--quiet",
                                 "--set", f"output.path={out}"] + sum((["--set", s] for s in sets), [])
         try:
             r = subprocess.run(cmd, cwd=TOP, capture_output=True, text=True, timeout=900, env=dict(os.environ))

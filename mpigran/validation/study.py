@@ -9,18 +9,10 @@ import sys
 
 import numpy as np
 
+from ..launch import mpirun_command
 from . import cases as C
 
 TOP = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-
-def _mpirun(n):
-    cmd = ["mpirun", "-n", str(n)]
-    if os.geteuid() == 0:
-        cmd.insert(1, "--allow-run-as-root")
-    if n > (os.cpu_count() or 1):
-        cmd.insert(1, "--oversubscribe")
-    return cmd
 
 
 def run_case(scene, case, root, force=False):
@@ -33,7 +25,7 @@ def run_case(scene, case, root, force=False):
             if json.load(fh) == case:
                 return _record(scene, case, summ, resumed=True)
     os.makedirs(out, exist_ok=True)
-    cmd = _mpirun(case["ranks"]) + [sys.executable, "-m", "mpigran", "run", case["job"], "--quiet",
+    cmd = mpirun_command(case["ranks"]) + [sys.executable, "-m", "mpigran", "run", case["job"], "--quiet",
                                     "--set", f"output.path={out}"]
     for s in case["sets"]:
         cmd += ["--set", s]
