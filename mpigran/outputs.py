@@ -87,10 +87,10 @@ class OutputFields:
         self.next_ckpt = st["next_ckpt"]
         sim.restored = st
         if meta.get("same_layout"):
-            sim.decomp = type(sim.decomp).from_dict(meta["decomposition"])
+            # the checkpoint's boxes, into the one decomposition object the halo holds
+            sim.decomp.boxes = type(sim.decomp).from_dict(meta["decomposition"]).boxes
         else:
             sim.decomp.compute(self.ctx, p.owned("x"), p.owned("id"))
-        sim.halo.decomposition = sim.decomp
         sim.halo.migrate(p)
 
     # -- end of run -------------------------------------------------------------

@@ -85,6 +85,7 @@ class Simulation:
         self.signals = _SignalFlag()
         self.history = []
         self.restored = None                   # checkpoint state after a restart
+        self.n_rebalances = 0
         self.next_out = 0.0
 
     # -- stages ---------------------------------------------------------------
@@ -152,6 +153,7 @@ class Simulation:
         t0 = time.perf_counter()
         self.halo.migrate(self.p)
         self.evaluate.timers.add("halo", t0)
+        self._rebalance_if_needed()
         reg = self.num["regularise_interval"]
         if reg > 0 and self.scene.material == "granular" and self.scene.momentum \
                 and self.step % reg == 0:
@@ -168,6 +170,21 @@ class Simulation:
             raise StabilityError(self._dt_floor_message())
         self._record()
         return flags[1]
+
+    def _rebalance_if_needed(self):
+        """Every parallel.rebalance_check_interval steps: new RCB boxes if the owned-count
+        imbalance (max/mean - 1) exceeds parallel.rebalance_threshold (deterministic by step)."""
+        par = self.job["parallel"]
+        every = par["rebalance_check_interval"]
+        if self.ctx.size == 1 or every <= 0 or self.step % every:
+            return
+        imb = self.decomp.imbalance(self.ctx, self.p.n_owned)
+        if imb > par["rebalance_threshold"]:
+            t0 = time.perf_counter()
+            self.decomp.compute(self.ctx, self.p.owned("x"), self.p.owned("id"))
+            self.halo.migrate(self.p)
+            self.n_rebalances += 1
+            self.evaluate.timers.add("rebalance", t0)
 
     def output_if_due(self, t_end):
         out_dt = self.job["output"]["interval"]
@@ -236,6 +253,8 @@ class Simulation:
             "wall_time_s": wall, "mpigran_version": __version__,
             "particle_steps_per_s": n_global * self.step / max(wall, 1e-9),
             "renorm_fallback_last": int(self.reducer.sum(self.evaluate.n_fallback)),
+            "rebalances": self.n_rebalances,
+            "imbalance_final": self.decomp.imbalance(self.ctx, self.p.n_owned),
             "guard_counts": counts,
             "phase_seconds": {k: float(v) for k, v in self.evaluate.timers.items()},
             "scene_info": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v)

@@ -17,7 +17,9 @@ JOBS = {
                       "--set", "output.interval=1.0"],
     "simple_shear_e0890": ["--set", "time.t_end=1.0"],
     # walls (fixed floor, back wall, gate), MLS filter every 50 steps, across rank boundaries
-    "collapse_quick": ["--set", "time.max_steps=150", "--set", "numerics.regularise_interval=50"],
+    # ... and a re-decomposition (RCB + migration) every 25 steps wherever any imbalance exists
+    "collapse_quick": ["--set", "time.max_steps=150", "--set", "numerics.regularise_interval=50",
+                       "--set", "parallel.rebalance_threshold=0.0", "--set", "parallel.rebalance_check_interval=25"],
 }
 FIELDS = ("x", "v", "rho", "sigma")
 
@@ -33,6 +35,9 @@ def test_rank_count_invariance(tmp_path, job):
         out = tmp_path / f"n{n}"
         mpirun(n, ["run", f"jobs/{job}.toml", "--quiet", "--set", f"output.path={out}", *JOBS[job]])
         snaps[n] = _final(out)
+        if job == "collapse_quick" and n > 1:
+            import json
+            assert json.load(open(out / "summary.json"))["rebalances"] > 0
     ref = snaps[1]
     assert int(ref.attrs["step"]) >= 100 or job == "simple_shear_e0890"
     for n in (2, 3, 4):

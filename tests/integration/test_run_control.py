@@ -33,7 +33,8 @@ def _compare(a, b):
 RESTART_JOBS = {
     "elastic_pulse": PULSE,
     "collapse_quick": ["run", "jobs/collapse_quick.toml", "--quiet", "--set", "output.interval=1.0",
-                       "--set", "numerics.regularise_interval=40"],
+                       "--set", "numerics.regularise_interval=40", "--set", "parallel.rebalance_threshold=0.0",
+                       "--set", "parallel.rebalance_check_interval=25"],
 }
 
 
