@@ -36,6 +36,20 @@ def job_for(n, dx=0.002, h_over_dx=2.0):
     }
 
 
+def elastic_job_for(n, dx=0.001):
+    """The periodic elastic bar (issue 3's benchmark), about n particles, 40 rows."""
+    rows = 40
+    cols = max(int(round(n / rows)), rows)
+    return {
+        "scene": {"kind": "elastic_pulse", "dx": dx, "h_over_dx": 1.5, "length": cols * dx,
+                  "width": rows * dx, "pulse_width": 0.1 * cols * dx},
+        "material": {"preset": "elastic", "E": 1e6, "nu": 0.3, "rho": 1000.0},
+        "numerics": {"chi": 0.3, "c": 40.0, "alpha_av": 0.0},
+        "time": {"t_end": 1e3},
+        "output": {"interval": 1e3, "xdmf": False, "plots": False, "fields": ["id", "x", "v", "sigma"]},
+    }
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, required=True, help="granular particles (approx.)")
@@ -43,6 +57,7 @@ def main(argv=None):
     ap.add_argument("--warmup", type=int, default=2)
     ap.add_argument("--h-over-dx", type=float, default=2.0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--scene", choices=("granular", "elastic"), default="granular")
     a = ap.parse_args(argv)
 
     from .jobfile import resolve_dict
@@ -52,7 +67,7 @@ def main(argv=None):
     ctx = ParallelContext.world()
     tmp = tempfile.mkdtemp(prefix="mpigran-bench-") if ctx.rank == 0 else None
     tmp = ctx.comm.bcast(tmp, root=0)
-    d = job_for(a.n, h_over_dx=a.h_over_dx)
+    d = job_for(a.n, h_over_dx=a.h_over_dx) if a.scene == "granular" else elastic_job_for(a.n)
     d["output"]["path"] = os.path.join(tmp, "run")
     job = resolve_dict(d, name="bench")
     log = Log(ctx.rank, quiet=True)
@@ -78,6 +93,12 @@ def main(argv=None):
     t0 = time.perf_counter()
     sim.out.write(sim, sim.p)
     t_snap = time.perf_counter() - t0
+    ctx.barrier()
+    t0 = time.perf_counter()                     # one forced re-decomposition + migration
+    sim.decomp.compute(ctx, sim.p.owned("x"), sim.p.owned("id"))
+    sim.halo.migrate(sim.p)
+    ctx.barrier()
+    t_rebalance = time.perf_counter() - t0
     rss_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
     red = sim.reducer
     n_loc = sim.p.n_owned
@@ -95,7 +116,7 @@ def main(argv=None):
         "particle_steps_per_s_per_core": n_global / med / ctx.size,
         "phase_s_per_step": dict(zip(phase_names, map(float, ph))),
         "snapshot_write_s": float(vals[2]), "first_evaluation_s": float(vals[1]),
-        "build_s": t_build,
+        "build_s": t_build, "rebalance_s": t_rebalance, "scene": a.scene,
         "peak_rss_bytes_per_particle": float(vals[0]), "peak_rss_bytes": float(vals[4]),
         "halo_bytes_per_step": float(vals[3]), "dt_s": sim.dt,
         "pairs_per_particle": sim.evaluate.n_pairs / max(n_loc, 1),

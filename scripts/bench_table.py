@@ -12,9 +12,9 @@ TOP = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = os.path.join(TOP, ".venv", "bin", "python")
 
 
-def case(n_ranks, n, steps, h_over_dx):
+def case(n_ranks, n, steps, h_over_dx, scene="granular"):
     cmd = mpirun_command(n_ranks) + [PY, "-m", "mpigran.bench", "--n", str(n), "--steps", str(steps),
-                             "--h-over-dx", str(h_over_dx)]
+                                     "--h-over-dx", str(h_over_dx), "--scene", scene]
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=TOP, env=dict(os.environ))
     if res.returncode != 0:
         sys.exit(f"bench case failed: {' '.join(cmd)}\n{res.stderr}")
@@ -26,6 +26,8 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=os.path.join(TOP, "runs", "bench", "bench.json"))
     ap.add_argument("--h-over-dx", type=float, default=2.0)
+    ap.add_argument("--scene", choices=("granular", "elastic"), default="granular",
+                    help="granular: the full granular step (issue 9); elastic: the elastic bar (issue 3)")
     a = ap.parse_args()
     steps = 5
     if a.quick:
@@ -35,12 +37,14 @@ def main():
     t0 = time.time()
     results = []
     for r, n in plan:
-        results.append(case(r, n, steps, a.h_over_dx))
+        results.append(case(r, n, steps, a.h_over_dx, a.scene))
         print(f"  done: {r} rank(s), {results[-1]['particles']} particles", file=sys.stderr)
     os.makedirs(os.path.dirname(a.json), exist_ok=True)
     with open(a.json, "w") as fh:
         json.dump({"h_over_dx": a.h_over_dx, "cases": results}, fh, indent=1)
-    print(f"mpigran benchmark: full granular step, 2-D, float64, h/dx = {a.h_over_dx}, "
+    what = (f"full granular step, h/dx = {a.h_over_dx}" if a.scene == "granular"
+            else "elastic bar, h/dx = 1.5")
+    print(f"mpigran benchmark: {what}, 2-D, float64, "
           f"median of {steps} steps after 2 warm-up steps")
     phases = ["neighbours", "renormalisation", "rates", "constitutive", "walls", "regularise",
               "halo", "integrate+other"]
@@ -64,6 +68,11 @@ def main():
     c = results[0]
     print(f"first evaluation (Numba cache load + first call) at {c['particles']} particles: "
           f"{c['first_evaluation_s']:.2f} s")
+    for c in results:
+        if c["ranks"] > 1:
+            print(f"halo at {c['particles']} particles, {c['ranks']} ranks: {c['halo_bytes_per_step'] / 1e3:.1f} kB/step, "
+                  f"{100 * c['phase_s_per_step'].get('halo', 0) / c['step_median_s']:.1f} % of the step; "
+                  f"one rebalance (RCB + migration) {1e3 * c['rebalance_s']:.1f} ms")
     print(f"results: {a.json}; total {time.time() - t0:.0f} s")
 
 
