@@ -115,7 +115,8 @@ def _plots(run_dir, run, times, runouts, heights, t, ke, vmax, xs, hs, tracked, 
     fig.tight_layout(); fig.savefig(os.path.join(run_dir, "collapse_runout.png"), dpi=110); plt.close(fig)
     picks = [t_ for t_ in (0.05, 0.1, 0.2, 0.4) if t_ <= times[-1]]
     if picks and "L" in run.read(0).keys():
-        fig, ax = plt.subplots(len(picks), 1, figsize=(7, 1.6 * len(picks)), squeeze=False)
+        fig, ax = plt.subplots(len(picks), 1, figsize=(7, 1.5 * len(picks) + 0.6), squeeze=False,
+                               sharex=True, constrained_layout=True)
         for a, tp in zip(ax[:, 0], picks):
             s = run.read(int(np.argmin(np.abs(times - tp))), ["kind", "x", "L"])
             g = s["kind"] == 0
@@ -123,7 +124,7 @@ def _plots(run_dir, run, times, runouts, heights, t, ke, vmax, xs, hs, tracked, 
             sc_ = a.scatter(s["x"][g, 0], s["x"][g, 1], c=np.log10(np.maximum(eta, 1e-4)), s=2,
                             vmin=-3, vmax=0.5, cmap="viridis")
             a.set_aspect("equal"); a.set_title(f"t = {tp} s: log10 eta (Pa s)", fontsize=8)
-        fig.colorbar(sc_, ax=ax[:, 0].tolist(), shrink=0.8)
+        fig.colorbar(sc_, ax=ax[:, 0].tolist(), shrink=0.8, label="log10 eta (Pa s)")
         fig.savefig(os.path.join(run_dir, "collapse_viscosity.png"), dpi=110); plt.close(fig)
     fig, a = plt.subplots(figsize=(5, 3.5))
     for k, v in tracked.items():
