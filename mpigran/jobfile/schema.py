@@ -170,7 +170,7 @@ MATERIAL_ELASTIC = {
 
 MATERIAL_BY_MODEL = {"hypoplastic_bagnold": MATERIAL_GRANULAR, "elastic": MATERIAL_ELASTIC}
 
-OUTPUT_FIELDS = ("id", "x", "v", "rho", "e", "sigma", "sigma_h", "p", "kind", "m")
+OUTPUT_FIELDS = ("id", "x", "v", "rho", "e", "sigma", "sigma_h", "p", "kind", "m", "L")   # L: velocity gradient [particle, 3, 3]
 
 SECTIONS = {
     "numerics": {

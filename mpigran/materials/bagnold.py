@@ -13,6 +13,9 @@ from numba import njit
 from .params import I_BAGNOLD, I_GAS_TRACE, I_KV, I_TAN_AI
 
 
+DILATION_TOL = 1e-9     # tr D / ||D|| below this counts as isochoric (round-off)
+
+
 @njit(cache=True, fastmath=False)
 def _dev_rate(l33, dstar):
     """D* = dev(sym L) into dstar [3,3]; returns (tr D, J2)."""
@@ -33,7 +36,10 @@ def bagnold_stress(l33, k_v, tan_alpha_i, trace_sigma_h, gasified_trace, out33):
     """sigma_v [3,3] (Pa) from L [3,3] (1/s); see module docstring."""
     tr_d, j2 = _dev_rate(l33, out33)
     iso = -(4.0 * k_v / tan_alpha_i) * j2
-    if tr_d > 0.0 and abs(trace_sigma_h) < gasified_trace:
+    # "dilating" means tr D > 0 beyond round-off: an isochoric SPH gradient has
+    # |tr D| ~ 1e-16 ||D|| of either sign, which must not switch the rule on and off
+    norm_d = math.sqrt(2.0 * j2 + tr_d * tr_d / 3.0)
+    if tr_d > DILATION_TOL * norm_d and abs(trace_sigma_h) < gasified_trace:
         iso = 0.0                      # gasified and dilating (SPEC 3.2)
     dev = 4.0 * k_v * math.sqrt(j2)
     for i in range(3):

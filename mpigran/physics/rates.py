@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from ..neighbours import PairFinder
+from ..neighbours import NeighbourGridError, PairFinder
 from ..particles import GRANULAR, WALL
 from .pairs import finish_pass1, momentum, pair_kernel, pass1
 from .renormalisation import renormalise
@@ -76,7 +76,13 @@ class RateEvaluator:
             p.owned("v")[...] = sc.imposed_velocity(p.owned("x"), t)
         self.halo.build(p, GHOST_FIELDS)
         t0 = tm.add("halo", t0)
-        pi, pj = self.pairs.find(p.x, p.n_owned, self.radius)
+        try:
+            pi, pj = self.pairs.find(p.x, p.n_owned, self.radius)
+        except NeighbourGridError as exc:      # SPEC 7: a particle flung far away
+            row = exc.row
+            who = f"particle id {int(p.id[row])}" if row is not None and 0 <= row < p.n_total else "a particle"
+            raise NeighbourGridError(f"{who} at x = {exc.position} is far outside the cloud: {exc}",
+                                     row, exc.position) from None
         self.n_pairs = len(pi)
         if len(self._w) < len(pi):                   # pair buffers reused across calls
             self._w, self._gw = np.empty(2 * len(pi)), np.empty((2 * len(pi), self.dim))

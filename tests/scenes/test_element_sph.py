@@ -48,14 +48,16 @@ def point_pc(job, n_steps, dt):
     return s[0], tot[0]
 
 
-@pytest.mark.parametrize("kind", ["simple_shear", "annular_shear"])
+@pytest.mark.parametrize("kind", ["simple_shear", "annular_shear", "annular_loose"])
 def test_sph_equals_stress_point(tmp_path, kind):
     if kind == "simple_shear":
         d = SHEAR
     else:
-        d = {"scene": {"kind": "annular_shear", "dx": 0.01, "size": 0.1, "p0": 500.0},
-             "material": {"preset": "table2", "e0": 0.908, "k_v": 0.0065, "p_seed": 1e-3, "p_tol": 1e-3},
-             "time": {"t_end": 0.05}, "output": SHEAR["output"]}
+        # loose: C = 0.461 gasifies within 0.04 s (the SPEC 3.2 rule is then in play)
+        e0, kv = (0.908, 0.0065) if kind == "annular_shear" else (1.169, 0.0018)
+        d = {"scene": {"kind": "annular_shear", "dx": 0.01, "size": 0.06, "p0": 500.0},
+             "material": {"preset": "table2", "e0": e0, "k_v": kv, "p_seed": 1e-3, "p_tol": 1e-3},
+             "time": {"t_end": 0.06}, "output": SHEAR["output"]}
     s = run_serial(d, tmp_path / "run")
     job = resolve_dict(d)
     snap = mpigran.open_run(tmp_path / "run")[-1]
@@ -67,6 +69,16 @@ def test_sph_equals_stress_point(tmp_path, kind):
     for k, (a, b) in enumerate(((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))):
         ref33[a, b] = ref33[b, a] = ref_h[k]
     err = np.abs(sig_h[g] - ref33).max(axis=(1, 2)) / np.abs(ref33).max()
+    # total stress too: sigma_v from the SPH L must match the point's (the gasified-particle
+    # rule of SPEC 3.2 must not be switched by round-off in tr D)
+    _, ref_tot = point_pc(job, s["steps"], dt)
+    sig = by_id(snap, "sigma")[0][g]
+    tot33 = np.zeros((3, 3))
+    for k, (a, b) in enumerate(((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))):
+        tot33[a, b] = tot33[b, a] = ref_tot[k]
+    err_tot = np.abs(sig - tot33).max(axis=(1, 2)) / np.abs(tot33).max()
+    print(f"{kind}: total stress max rel. error {err_tot.max():.2e}")
+    assert err_tot.max() <= 1e-6
     # particles that crossed the periodic face during the run
     crossed = x[g][:, 0] < 0.02
     print(f"{kind}: {s['steps']} steps of dt {dt:.3g} s; max rel. error {err.max():.2e} "
