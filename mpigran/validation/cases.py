@@ -20,7 +20,7 @@ def _c(name, job, sets, knob, value, ranks=2):
 
 def incline_cases(quick):
     H = 0.03
-    ns = (6, 10, 15) if quick else (10, 15, 30)
+    ns = (8, 10, 15) if quick else (10, 15, 30)      # H/8 is the coarsest: periodic length >= 4h
     t_end = 2.0 if quick else 3.0
     out = []
     for th in ("27_5",) if quick else ("27_5", "30"):
@@ -29,7 +29,7 @@ def incline_cases(quick):
             out.append(_c(f"theta{th}_dx{n}", f"jobs/incline_{th}.toml",
                           base + [f"scene.dx={H / n!r}"], "dx", H / n))
         n_mid = ns[1]
-        for chi in ((0.25, 0.5) if quick else (0.05, 0.2, 0.5)):
+        for chi in ((0.5,) if quick else (0.05, 0.2, 0.5)):
             out.append(_c(f"theta{th}_dx{n_mid}_chi{chi}", f"jobs/incline_{th}.toml",
                           base + [f"scene.dx={H / n_mid!r}", f"numerics.chi={chi}"], "chi", chi))
         out.append(_c(f"theta{th}_dx{n_mid}_kdk", f"jobs/incline_{th}.toml",
