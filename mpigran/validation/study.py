@@ -180,7 +180,7 @@ def study(scene, quick, root, docs, force=False, log=print):
     recs = []
     for case in C.CASES[scene](quick):
         r = run_case(scene, case, root, force)
-        log(f"  {scene}/{case['name']}: {r['status']} error={r.get('error')} "
+        log(f"  {scene}/{case['name']}: {r['status']} {r.get('message', '')} error={r.get('error')} "
             f"wall={r.get('wall_time_s', 0):.1f}s{' (reused)' if r.get('resumed') else ''}")
         recs.append(r)
     res = analyse(scene, recs)
