@@ -12,9 +12,7 @@ reductions) and ``io`` objects; this module never imports mpi4py.
 """
 from __future__ import annotations
 
-import json
 import math
-import os
 import signal
 import time
 
@@ -167,6 +165,7 @@ class Simulation:
                                  f"t = {self.t:.6g} s; last good snapshot kept in "
                                  f"{self.out.run_dir}")
         if self.dt < self.num["dt_floor_ratio"] * self.dt0:
+            self._report_limiting_particle()
             raise StabilityError(self._dt_floor_message())
         self._record()
         return flags[1]
@@ -243,7 +242,20 @@ class Simulation:
     def _dt_floor_message(self):
         return (f"time step {self.dt:.3g} s fell below {self.num['dt_floor_ratio']:g} of its "
                 f"initial value {self.dt0:.3g} s at step {self.step} (rule: {self.dt_rule}); "
-                f"see the guard report for the limiting particle")
+                f"the particle with the largest acceleration is named above")
+
+    def _report_limiting_particle(self):
+        """SPEC 3.5: name the particle that stalls the step (global id, position, |a|, stress)."""
+        p = self.p
+        a = np.sqrt(np.einsum("nd,nd->n", p.owned("dv"), p.owned("dv"))) if p.has("dv") and p.n_owned \
+            else np.zeros(p.n_owned)
+        loc = float(a.max()) if len(a) else -1.0
+        if loc == float(self.reducer.max(loc)) and len(a):
+            i = int(np.argmax(a))
+            self.log.error(f"[rank {self.ctx.rank}] limiting particle id {int(p.owned('id')[i])} at "
+                           f"x = {p.owned('x')[i].tolist()} m: |a| = {a[i]:.4g} m/s^2, "
+                           f"sigma (Voigt xx yy zz yz xz xy) = {p.owned('sigma')[i].round(4).tolist()} Pa",
+                           all_ranks=True)
 
     def _summary(self, wall, n_global, status):
         counts = {k: int(self.reducer.sum(v)) for k, v in self.stage.counts.items()}

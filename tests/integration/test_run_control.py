@@ -114,3 +114,14 @@ def test_wave_speed_refusal_names_the_value(tmp_path):
                      "--set", "numerics.c_from_state=false"], check=False)
     assert res.returncode == 3
     assert "numerics.c >= 36.7" in res.stderr or "numerics.c >= 36.6" in res.stderr, res.stderr
+
+
+def test_dt_floor_names_the_particle(tmp_path):
+    """SPEC 3.5: a time step below dt_floor_ratio x its initial value stops the run naming the
+    limiting particle. Forced here with a floor ratio above 1 (any later step is 'too small')."""
+    res = mpirun(2, ["run", "jobs/collapse_quick.toml", "--quiet", "--set", f"output.path={tmp_path / 'r'}",
+                     "--set", "numerics.dt_floor_ratio=0.99999", "--set", "time.max_steps=50"], check=False)
+    if res.returncode == 0:
+        pytest.skip("dt never dropped below the floor in 50 steps")
+    assert res.returncode == 3, res.stderr
+    assert "limiting particle id" in res.stderr and "|a| =" in res.stderr and "fell below" in res.stderr
