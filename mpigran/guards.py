@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .particles import GRANULAR
+
 CHECKED = ("x", "v", "rho", "sigma_h")
 
 
@@ -25,9 +27,11 @@ def check_state(p, scene, job, step):
             i = int(np.flatnonzero(bad)[0])
             return (f"step {step}: particle id {int(ids[i])} has non-finite {f} = "
                     f"{a[i].tolist()} ({int(bad.sum())} such particles on this rank)")
-    if p.has("v"):
+    if scene.momentum:
+        # only solved velocities can run away; imposed ones (element tests) are the job's own
         vmax = job["guard"]["v_max"]
-        sp = np.sqrt(np.einsum("nd,nd->n", p.owned("v"), p.owned("v")))
+        v = np.where((p.owned("kind") == GRANULAR)[:, None], p.owned("v"), 0.0)
+        sp = np.sqrt(np.einsum("nd,nd->n", v, v))
         i = int(np.argmax(sp))
         if sp[i] > vmax:
             return (f"step {step}: particle id {int(ids[i])} has |v| = {sp[i]:.4g} m/s "
