@@ -105,7 +105,8 @@ def analyse(scene, records):
             res["runout_change_two_finest"] = abs(fin[0]["value_measured"] - fin[1]["value_measured"]) / fin[0]["value_measured"]
     groups = {}
     for r in dx:
-        key = r["case"].split("_dx")[0] if scene != "element" else "e0890"
+        # one convergence series per (scene variant): "theta27_5_dx15" -> "theta27_5", "dx0.01" -> scene
+        key = r["case"].split("_dx")[0] if "_dx" in r["case"] else scene
         groups.setdefault(key, []).append(r)
     for key, g in groups.items():
         g = sorted(g, key=lambda r: -r["value"])
