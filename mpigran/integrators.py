@@ -87,7 +87,6 @@ def _rate_copies(p, fields):
 SCHEMES = {
     "predictor_corrector": step_predictor_corrector,
     "kick_drift_kick": step_heun,
-    "heun": step_heun,
 }
 
 

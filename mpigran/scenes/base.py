@@ -47,10 +47,9 @@ def lattice_block(id_lo, id_hi, counts, origin, dx):
     counts: particles per axis; id = ((i0 * n1) + i1) * n2 + i2 (row-major),
     position = origin + (index + 1/2) dx.
     """
+    from .segments import lattice
     ids = np.arange(id_lo, id_hi, dtype=np.int64)
-    idx = np.array(np.unravel_index(ids, tuple(int(c) for c in counts))).T  # [n, dim]
-    x = np.asarray(origin, dtype=np.float64) + (idx + 0.5) * dx
-    return ids, x
+    return ids, lattice(ids, counts, origin, dx)
 
 
 def cells_along(length, dx, what):
