@@ -86,6 +86,12 @@ class OutputFields:
         sim.events = sim.events[st["events_done"]:]
         self.next_ckpt = st["next_ckpt"]
         sim.restored = st
+        # the time series before the checkpoint (history.csv of the interrupted run)
+        hist = os.path.join(os.path.dirname(os.path.dirname(meta["file"])), "history.csv")
+        if self.ctx.rank == 0 and os.path.exists(hist):
+            with open(hist) as fh:
+                sim.history = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)
+                               if float(r["t"]) <= st["t"] + 1e-12]
         if meta.get("same_layout"):
             # the checkpoint's boxes, into the one decomposition object the halo holds
             sim.decomp.boxes = type(sim.decomp).from_dict(meta["decomposition"]).boxes

@@ -50,6 +50,9 @@ def test_restart_bit_identical_and_other_rank_count(tmp_path, job):
     mpirun(2, [*args, "--set", f"output.path={r2}", "--set", "time.max_steps=120", "--restart", ck])
     a, b = _final(full), _final(r2)
     assert a.attrs["step"] == b.attrs["step"] == 120
+    if job == "collapse_quick":   # the recorded time series continues across the restart
+        hist = lambda d: (d / "history.csv").read_text().splitlines()
+        assert hist(r2) == hist(full)
     for f in FIELDS:
         assert np.array_equal(by_id(a, f)[0], by_id(b, f)[0]), f"restart at 2 ranks not bit-identical in {f}"
     r3 = tmp_path / "restart3"
