@@ -78,13 +78,13 @@ def analyse(run_dir, job):
     hist = read_history(run_dir)
     t, vmax = hist["t"], hist["max_speed"]
     on = t > t_on
-    # first avalanche: the first lab-frame max-speed peak well above the rigid
+    # first avalanche: the first lab-frame max-speed peak at 2.5 x the rigid
     # rotation's omega R that is the largest within +-0.3 s
     ipk = None
     tv, vv = t[on], vmax[on]
     for k in range(1, len(vv) - 1):
         win = (tv > tv[k] - 0.3) & (tv < tv[k] + 0.3)
-        if vv[k] > 1.5 * omega * R and vv[k] >= vv[win].max():
+        if vv[k] > 2.5 * omega * R and vv[k] >= vv[win].max():   # above the start-up kick (~ omega R)
             ipk = k
             break
     out = {"first_avalanche_t_s": float(tv[ipk]) if ipk is not None else None,
