@@ -19,10 +19,12 @@ def read_history(run_dir):
 
 
 def equivalent_viscosity(L, k_v):
-    """eta = 2 k_v sqrt(J2(D)) (paper 5.2), L [n, 3, 3]."""
-    D = 0.5 * (L + np.transpose(L, (0, 2, 1)))
-    Ds = D - np.trace(D, axis1=1, axis2=2)[:, None, None] * np.eye(3) / 3.0
-    return 2.0 * k_v * np.sqrt(0.5 * np.einsum("nij,nij->n", Ds, Ds))
+    """eta = 2 k_v sqrt(J2(D)) (paper 5.2) of snapshot rows L [n, 3, 3] (any float precision)."""
+    from ..materials.bagnold import equivalent_viscosity as kernel
+    L = np.ascontiguousarray(L, dtype=np.float64)
+    out = np.empty(len(L))
+    kernel(L, float(k_v), out)
+    return out
 
 
 def surface_profile(x, z, dx, x_max):

@@ -102,12 +102,10 @@ class GranularStage:
         """max kinematic Bagnold viscosity nu = 2 k_v sqrt(J2) / rho (m^2/s)."""
         if p.n_owned == 0 or not self.mat["bagnold"]:
             return 0.0
-        L = p.owned("L")
-        D = 0.5 * (L + np.transpose(L, (0, 2, 1)))
-        tr = np.trace(D, axis1=1, axis2=2)
-        Ds = D - tr[:, None, None] * np.eye(3) / 3.0
-        J2 = 0.5 * np.einsum("nij,nij->n", Ds, Ds)
-        return float(np.max(2.0 * self.mat["k_v"] * np.sqrt(J2) / p.owned("rho")))
+        from ..materials.bagnold import equivalent_viscosity
+        eta = np.empty(p.n_owned)
+        equivalent_viscosity(p.owned("L"), self.mat["k_v"], eta)
+        return float(np.max(eta / p.owned("rho")))
 
 
 def make_stage(scene, mat):
