@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .particles import GRANULAR
 
 CHECKED = ("x", "v", "rho", "sigma_h")
 
@@ -17,24 +16,22 @@ def check_state(p, scene, job, step):
     n = p.n_owned
     if n == 0:
         return None
+    from .physics.stage_kernels import fastest_granular, first_non_finite
     ids = p.owned("id")
     for f in CHECKED:
         if not p.has(f):
             continue
         a = p.owned(f).reshape(n, -1)
-        bad = ~np.isfinite(a).all(axis=1)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
+        i, count = first_non_finite(a)
+        if i >= 0:
             return (f"step {step}: particle id {int(ids[i])} has non-finite {f} = "
-                    f"{a[i].tolist()} ({int(bad.sum())} such particles on this rank)")
+                    f"{a[i].tolist()} ({int(count)} such particles on this rank)")
     if scene.momentum:
         # only solved velocities can run away; imposed ones (element tests) are the job's own
         vmax = job["guard"]["v_max"]
-        v = np.where((p.owned("kind") == GRANULAR)[:, None], p.owned("v"), 0.0)
-        sp = np.sqrt(np.einsum("nd,nd->n", v, v))
-        i = int(np.argmax(sp))
-        if sp[i] > vmax:
-            return (f"step {step}: particle id {int(ids[i])} has |v| = {sp[i]:.4g} m/s "
+        i, speed = fastest_granular(p.owned("v"), p.owned("kind"))
+        if i >= 0 and speed > vmax:
+            return (f"step {step}: particle id {int(ids[i])} has |v| = {speed:.4g} m/s "
                     f"> guard.v_max = {vmax:g} m/s at x = {p.owned('x')[i].tolist()}")
     dom = scene.domain
     x = p.owned("x")

@@ -32,8 +32,9 @@ EVOLVED = {
 
 
 def evolved_fields(p, fields):
-    """The subset of EVOLVED that this particle set integrates."""
-    return [f for f in fields if f in EVOLVED and p.has(f)]
+    """The subset of EVOLVED that this particle set integrates, in EVOLVED order
+    (x before v: the predictor-corrector updates x from v before v changes)."""
+    return [f for f in EVOLVED if f in fields and p.has(f)]
 
 
 def _save(p, fields):
@@ -57,10 +58,10 @@ def _axpy_from_saved(p, fields, a, rates):
 def step_predictor_corrector(p, fields, dt, t, evaluate, after_stage):
     _save(p, fields)
     evaluate(t)
-    _axpy_from_saved(p, fields, 0.5 * dt, _rate_copies(p, fields))
+    _axpy_from_saved(p, fields, 0.5 * dt, _rates(p, fields))
     after_stage(t + 0.5 * dt)
     evaluate(t + 0.5 * dt)
-    _axpy_from_saved(p, fields, dt, _rate_copies(p, fields))
+    _axpy_from_saved(p, fields, dt, _rates(p, fields))
     after_stage(t + dt)
 
 
@@ -78,6 +79,14 @@ def step_heun(p, fields, dt, t, evaluate, after_stage):
     after_stage(t + dt)
 
 
+def _rates(p, fields):
+    # Views, no copies: the only rate that an update overwrites is v (the rate of
+    # x), and ``fields`` lists x before v, so x is advanced with the evaluated v.
+    if "v" in fields and "x" in fields and fields.index("x") > fields.index("v"):
+        raise ValueError("integrate x before v (see evolved_fields)")
+    return {f: p.owned(EVOLVED[f][0]) for f in fields}
+
+
 def _rate_copies(p, fields):
     # The rate of x is v, which the same update overwrites: take copies of
     # all rates so every field is advanced with rates of one state.
@@ -87,6 +96,13 @@ def _rate_copies(p, fields):
 SCHEMES = {
     "predictor_corrector": step_predictor_corrector,
     "kick_drift_kick": step_heun,
+}
+
+# Largest fraction of dt by which positions move between the evaluations of a
+# step (x* = x^n + a dt v^n): sizes the pair-list skin of a step.
+STAGE_SHIFT = {
+    "predictor_corrector": 0.5,
+    "kick_drift_kick": 1.0,
 }
 
 

@@ -165,6 +165,8 @@ class Particles:
         self.clear_ghosts()
         keep = np.flatnonzero(mask)
         k = len(keep)
+        if k == self.n_owned:          # nothing leaves (most steps): no field copies
+            return
         for b in self._buf.values():
             b[:k] = b[keep]
         self.n_owned = k

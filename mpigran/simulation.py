@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from . import __version__
-from .integrators import evolved_fields, get_scheme
+from .integrators import STAGE_SHIFT, evolved_fields, get_scheme
 from .particles import Particles
 from .physics.constitutive import make_stage
 from .physics.rates import RateEvaluator
@@ -85,6 +85,8 @@ class Simulation:
         self.restored = None                   # checkpoint state after a restart
         self.n_rebalances = 0
         self.next_out = 0.0
+        self.v_max = None                      # global max granular speed after the last step
+        self.wall_speed = 0.0                  # bound of any wall particle's speed (m/s)
 
     # -- stages ---------------------------------------------------------------
     def _evaluate(self, t):
@@ -97,11 +99,14 @@ class Simulation:
     # -- time step --------------------------------------------------------------
     def _global_dt(self, extra_flags=()):
         """One reduction: min dt and max of the guard flags, consistent on all ranks."""
+        from .physics.stage_kernels import fastest_granular
         dt_loc, rule, info = local_dt(self.p, self.scene, self.num, self.stage)
         c_state = info.get("c_state", 0.0)
-        vec = np.array([-dt_loc, c_state, *extra_flags], dtype=np.float64)
+        _, v_loc = fastest_granular(self.p.owned("v"), self.p.owned("kind"))
+        vec = np.array([-dt_loc, c_state, v_loc, *extra_flags], dtype=np.float64)
         red = self.reducer.max(vec)
         dt = -red[0]
+        self.v_max = float(red[2])
         if self.scene.momentum:
             check_wave_speed(self.num, red[1])
         if not math.isfinite(dt):
@@ -110,7 +115,7 @@ class Simulation:
         if self.num["dt"] > 0:
             dt = self.num["dt"]
         self.dt_rule = rule
-        return dt, red[2:]
+        return dt, red[3:]
 
     # -- loop -----------------------------------------------------------------
     def start(self):
@@ -121,6 +126,7 @@ class Simulation:
             raise StabilityError(f"built {self.n_global} particles, expected {self.scene.n_global}")
         from .info import environment
         log.header(job, self.n_global, self.ctx.size, environment())
+        self.wall_speed = self._wall_speed_bound()
         if self.restored is None:
             self._evaluate(self.t)
             self.dt, _ = self._global_dt()
@@ -131,6 +137,8 @@ class Simulation:
             # Continue exactly: the checkpoint's dt, dt0 and output schedule.
             st = self.restored
             self.dt, self.dt0, self.next_out = st["dt"], st["dt0"], st["next_out"]
+            _, v_loc = self._fastest()
+            self.v_max = float(self.reducer.max(v_loc))
             log.info(f"restarted from step {self.step}, t = {self.t:.6g} s")
 
     def advance(self, t_end):
@@ -142,7 +150,9 @@ class Simulation:
         if self.events and self.events[0][0] > self.t:
             dt = min(dt, self.events[0][0] - self.t)     # land exactly on an event
         L0 = self._shear_rate(self.t)
+        self.evaluate.begin_step(self._pair_skin(dt))
         self.scheme(self.p, self.fields, dt, self.t, self._evaluate, self._after_stage)
+        self.evaluate.end_step()
         self.gamma += 0.5 * dt * (L0 + self._shear_rate(self.t + dt))
         self.t += dt
         self.step += 1
@@ -169,6 +179,41 @@ class Simulation:
             raise StabilityError(self._dt_floor_message())
         self._record()
         return flags[1]
+
+    def _fastest(self):
+        from .physics.stage_kernels import fastest_granular
+        return fastest_granular(self.p.owned("v"), self.p.owned("kind"))
+
+    def _wall_speed_bound(self):
+        """max |v| a wall particle can reach (full ramp), reduced over ranks; 0 without walls."""
+        walls = self.scene.walls
+        if walls is None:
+            return float(self.reducer.max(0.0))
+        from .particles import WALL
+        x = self.p.owned("x")[self.p.owned("kind") == WALL]
+        v = walls.motion.velocity(x, 1e300) if len(x) else np.zeros((0, self.scene.dim))
+        loc = float(np.sqrt((v * v).sum(axis=1)).max()) if len(v) else 0.0
+        return float(self.reducer.max(loc))
+
+    def _pair_skin(self, dt):
+        """Skin (m) of this step's pair list, or None: search at every evaluation.
+
+        Between the evaluations of a step a particle moves by at most
+        STAGE_SHIFT x dt x its speed (granular: v^n; walls: the prescribed
+        motion), so no pair distance changes by more than
+        2 x STAGE_SHIFT x dt x max speed. Scenes with imposed velocity (speed
+        known only after the first evaluation) search every time, and so does
+        a step whose skin would exceed h/2 or the periodic box.
+        """
+        if self.scene.imposed_velocity is not None or self.v_max is None or not self.num["pair_reuse"]:
+            return None
+        shift = STAGE_SHIFT.get(self.num["integrator"], 1.0)
+        speed = max(self.v_max, self.wall_speed)
+        skin = 2.0 * shift * dt * speed * (1.0 + 1e-6) + 1e-12 * self.scene.h
+        radius = 2.0 * self.scene.h + skin
+        if not math.isfinite(skin) or skin > 0.5 * self.scene.h or radius > self.halo.max_radius():
+            return None
+        return skin
 
     def _rebalance_if_needed(self):
         """Every parallel.rebalance_check_interval steps: new RCB boxes if the owned-count
@@ -266,6 +311,7 @@ class Simulation:
             "particle_steps_per_s": n_global * self.step / max(wall, 1e-9),
             "renorm_fallback_last": int(self.reducer.sum(self.evaluate.n_fallback)),
             "rebalances": self.n_rebalances,
+            "pair_searches": int(self.evaluate.n_builds),
             "imbalance_final": self.decomp.imbalance(self.ctx, self.p.n_owned),
             "guard_counts": counts,
             "phase_seconds": {k: float(v) for k, v in self.evaluate.timers.items()},

@@ -15,7 +15,6 @@ import math
 
 import numpy as np
 
-from .particles import GRANULAR
 
 
 C_STATE_MARGIN = 2.0    # c_eff >= 2 c_p (SPEC 3.5: "with c >= 2 c_p ... identical results")
@@ -39,9 +38,8 @@ def local_dt(p, scene, num, stage):
         cand["stress_ode"] = num["c_s"] / stiff if stiff > 0 else inf
         rule = min(cand, key=cand.get)
         return cand[rule], rule, {}
-    dv = p.owned("dv")
-    gran = p.owned("kind") == GRANULAR
-    amax = float(np.sqrt(np.max(np.einsum("nd,nd->n", dv[gran], dv[gran])))) if gran.any() else 0.0
+    from .physics.stage_kernels import max_granular_norm
+    amax = float(max_granular_norm(p.owned("dv"), p.owned("kind")))
     c_state = stage.wave_speed(p)
     c = num["c"]
     # SPEC 3.5: c must bound the real signal speed with margin (c >= 2 c_p).

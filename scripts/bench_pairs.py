@@ -67,9 +67,9 @@ def bench(n_target, dim, reps):
     stages = {
         "find_pairs": lambda: pf.find(x, n, 2 * h),
         "pair_kernel": lambda: pair_kernel(x, pi, pj, h, dim, out=(w, gw)),
-        "pass1": lambda: pass1(pi, pj, gw, x, v, m, rho, n, A, Lt, G),
+        "pass1": lambda: pass1(pi, pj, x, v, m, rho, h, n, A, Lt, G),
         "renorm+finish": renorm,
-        "momentum": lambda: momentum(pi, pj, gw, x, v, m, rho, sig, 80.0, h, 0.01, 0.0, n, dv),
+        "momentum": lambda: momentum(pi, pj, x, v, m, rho, sig, 80.0, h, 0.01, 0.0, n, dv),
     }
     print(f"\nN = {n} ({dim}-D), half pairs = {npair} ({npair / n:.2f} per particle), "
           f"median of {reps}")

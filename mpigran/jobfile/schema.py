@@ -197,6 +197,7 @@ SECTIONS = {
         "regularise_cond_max": Key("float", 1e4, "", "(1, inf)",
                                    help="leave a particle unfiltered where cond(MLS moment matrix) exceeds this"),
         "wall_repulsion": Key("bool", True, help="short-range wall repulsion (SPEC 5)"),
+        "pair_reuse": Key("bool", True, help="reuse the pair list of a step's first evaluation in its later ones (skin from the step's max speed; results equal to round-off)"),
     },
     "time": {
         "t_end": Key("float", REQUIRED, "s", "(0, inf)", help="end time"),

@@ -76,15 +76,28 @@ class Halo:
         return 0 if self._plan is None else int(self._plan["n_ghost"])
 
     # -- build / refresh -----------------------------------------------------
-    def build(self, p, fields):
-        """Find ghosts of p's owned rows and fill ghost rows of ``fields`` (+ x)."""
+    def max_radius(self):
+        """Largest ghost radius the periodic box allows (half the shortest periodic length)."""
+        per = [self.domain.length[a] for a in range(self.domain.dim) if self.domain.periodic[a]]
+        return 0.5 * min(per) if per else float("inf")
+
+    def build(self, p, fields, radius=None):
+        """Find ghosts of p's owned rows and fill ghost rows of ``fields`` (+ x).
+
+        ``radius`` (m) defaults to the construction radius; a larger one (the
+        pair-list skin) must not exceed ``max_radius()``.
+        """
         t0 = time.perf_counter()
+        radius = self.radius if radius is None else float(radius)
+        if radius > self.max_radius():
+            raise ValueError(f"Halo.build: radius {radius:g} m exceeds half the periodic length "
+                             f"({self.max_radius():g} m)")
         ctx = self.ctx
         x = np.ascontiguousarray(p.owned("x"))                      # [particle, dim]
         box = self.decomp.boxes
         dest, sidx, rows = halo_send_plan(
             x, np.ascontiguousarray(box[:, 0]), np.ascontiguousarray(box[:, 1]),
-            self.shifts, self.zero_shift, ctx.rank, self.radius)
+            self.shifts, self.zero_shift, ctx.rank, radius)
         send_counts = np.bincount(dest, minlength=ctx.size).astype(np.int64)
         recv_counts = transfer.alltoall_counts(ctx.comm, send_counts)
         bounds = np.concatenate(([0], np.cumsum(send_counts)))

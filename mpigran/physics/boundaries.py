@@ -23,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..kernels import w_c6
 from ..particles import GRANULAR, WALL
 
 # SPEC section 5 defaults (documented in docs/walls.md):
@@ -170,18 +171,30 @@ def wall_repulsion(pi, pj, kind, x, r0, D, p1, p2, n_owned, dv):
 
 
 @njit(cache=True, fastmath=False)
-def wall_pairs(pi, pj, w, kind, out_i, out_j, out_w):
+def wall_pairs(pi, pj, x, h, kind, out_i, out_j, out_w):
     """Compact the pairs joining a WALL and a GRANULAR particle (either order) -> count.
 
-    The wall kernels then loop over this short list instead of every pair.
+    Writes (i, j, W_ij) of those pairs; the wall kernels then loop over this
+    short list instead of every pair (W is only needed here, so it is not
+    stored for the full list).
     """
+    dim = x.shape[1]
+    r2max = 4.0 * h * h           # the list may hold pairs of a skin beyond 2h
     n = 0
     for k in range(pi.shape[0]):
         ki = kind[pi[k]]
         kj = kind[pj[k]]
         if (ki == WALL and kj == GRANULAR) or (ki == GRANULAR and kj == WALL):
-            out_i[n] = pi[k]
-            out_j[n] = pj[k]
-            out_w[n] = w[k]
+            i = pi[k]
+            j = pj[k]
+            r2 = 0.0
+            for a in range(dim):
+                d = x[i, a] - x[j, a]
+                r2 += d * d
+            if r2 >= r2max:
+                continue
+            out_i[n] = i
+            out_j[n] = j
+            out_w[n] = w_c6(math.sqrt(r2), h, dim)
             n += 1
     return n

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..particles import WALL
 
 
 class ElasticStage:
@@ -60,30 +59,25 @@ class GranularStage:
                             self.prm, p.owned("dsigma_h"), p.owned("sigma"))
         # sigma_v of this evaluation, so that after the update the total stress can be
         # rebuilt from the new sigma_h (outputs then show sigma at t^{n+1}, not mid-step)
-        self.sigma_v = p.owned("sigma") - p.owned("sigma_h")
+        from .stage_kernels import viscous_part
+        n = p.n_owned
+        if getattr(self, "_sv_buf", None) is None or len(self._sv_buf) < n:
+            self._sv_buf = np.empty((2 * n + 16, 6))
+        self.sigma_v = self._sv_buf[:n]
+        viscous_part(p.owned("sigma"), p.owned("sigma_h"), self.sigma_v)
 
     def after_stage(self, p):
         from ..materials.hypoplastic import apply_tension_cutoff
         self.counts["tension_cutoff"] += int(apply_tension_cutoff(
             p.owned("sigma_h"), self.mat["p_tol"], self.mat["p_seed"]))
-        rho = p.owned("rho")
-        lo = rho < self.rho_min
-        hi = rho > self.rho_max
-        if lo.any():
-            self.counts["cap_e_max"] += int(lo.sum())
-            rho[lo] = self.rho_min
-        if hi.any():
-            self.counts["cap_e_min"] += int(hi.sum())
-            rho[hi] = self.rho_max
-        self._total_stress(p)
-
-    def _total_stress(self, p):
-        """sigma = sigma_h (just updated) + sigma_v (last evaluation); walls keep theirs."""
+        from .stage_kernels import cap_density_and_total_stress
         sv = getattr(self, "sigma_v", None)
-        if sv is None or len(sv) != p.n_owned:
-            return
-        keep = p.owned("kind") != WALL
-        p.owned("sigma")[keep] = p.owned("sigma_h")[keep] + sv[keep]
+        rebuild = sv is not None and len(sv) == p.n_owned     # else: no evaluation yet, caps only
+        n_lo, n_hi = cap_density_and_total_stress(
+            p.owned("rho"), self.rho_min, self.rho_max, p.owned("sigma_h"),
+            sv if rebuild else p.owned("sigma_h"), p.owned("kind"), p.owned("sigma"), rebuild)
+        self.counts["cap_e_max"] += int(n_lo)
+        self.counts["cap_e_min"] += int(n_hi)
 
     def wave_speed(self, p):
         from ..materials.unified import p_wave_speed_bound
@@ -102,10 +96,8 @@ class GranularStage:
         """max kinematic Bagnold viscosity nu = 2 k_v sqrt(J2) / rho (m^2/s)."""
         if p.n_owned == 0 or not self.mat["bagnold"]:
             return 0.0
-        from ..materials.bagnold import equivalent_viscosity
-        eta = np.empty(p.n_owned)
-        equivalent_viscosity(p.owned("L"), self.mat["k_v"], eta)
-        return float(np.max(eta / p.owned("rho")))
+        from .stage_kernels import max_kinematic_viscosity
+        return float(max_kinematic_viscosity(p.owned("L"), p.owned("rho"), self.mat["k_v"]))
 
 
 def make_stage(scene, mat):

@@ -5,7 +5,13 @@ row in ``pi``; ``pj`` may be owned or a ghost. Every pass updates row i and,
 when j is owned (j < n_owned), row j with the mirrored term, using
 grad_j W_ji = -grad_i W_ij, so each pair is visited once.
 
-Arrays: x, v [row, dim]; m, rho [row]; gradw [pair, dim]; sigma [row, 6]
+The kernel gradient grad_i W_ij = W'(r)/r (x_i - x_j) is computed inside each
+pass from the positions (``_grad_factor``), never stored per pair: a stored
+[pair, dim] gradient costs ~0.5 kB per particle at h/dx = 2 and a memory
+round trip per pass (issue 9), while recomputing it is a sqrt and a short
+polynomial on r^2, which the passes need anyway.
+
+Arrays: x, v [row, dim]; m, rho [row]; sigma [row, 6]
 Voigt (xx, yy, zz, yz, xz, xy); per-particle outputs are [n_owned, ...] and
 are zeroed inside. In 2-D the (x, z) vector components map to tensor axes
 (0, 2) (``particles.AXES_2D``).
@@ -17,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernels import dw_over_r_c6, w_c6
+from ..kernels import alpha_d, dw_over_r_c6, w_c6
 
 # Voigt index of tensor entry (a, b), 3-D axes.
 _VOIGT_OF = np.array([[0, 5, 4], [5, 1, 3], [4, 3, 2]], dtype=np.int64)
@@ -57,13 +63,33 @@ def pair_kernel(x, pi, pj, h, dim, out=None):
 
 
 @njit(cache=True, fastmath=False)
+def kernel_constants(h, dim):
+    """(1/h, -5.5 alpha_d / h^2): the per-call constants of ``_grad_factor``."""
+    return 1.0 / h, -5.5 * alpha_d(h, dim) / (h * h)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _grad_factor(r2, inv_h, fac):
+    """(dW/dr)/r of Wendland C6 from r^2 (SPEC 2.1); zero for r >= 2h.
+
+    Same polynomial as ``kernels.dw_over_r_c6`` with the constants hoisted.
+    """
+    q = math.sqrt(r2) * inv_h
+    if q >= 2.0:
+        return 0.0
+    t = 1.0 - 0.5 * q
+    t2 = t * t
+    return fac * t2 * t2 * t2 * t * ((4.0 * q + 3.5) * q + 1.0)
+
+
+@njit(cache=True, fastmath=False)
 def _volumes(m, rho, vol):
     for i in range(m.shape[0]):
         vol[i] = m[i] / rho[i]
 
 
 @njit(cache=True, fastmath=False)
-def _pass1_2d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
+def _pass1_2d(pi, pj, x, v, m, vol, inv_h, fac, n_owned, A, Lt, G):
     # Row i's sums are kept in registers while consecutive pairs share pi
     # (the half list is grouped by pi) and flushed with += when i changes.
     A[:] = 0.0
@@ -91,10 +117,11 @@ def _pass1_2d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
             l00 = l01 = l10 = l11 = 0.0
             g00 = g01 = g10 = g11 = 0.0
         j = pj[k]
-        gx = gradw[k, 0]
-        gz = gradw[k, 1]
         dx0 = x[j, 0] - x[i, 0]
         dx1 = x[j, 1] - x[i, 1]
+        f = _grad_factor(dx0 * dx0 + dx1 * dx1, inv_h, fac)
+        gx = -f * dx0                   # grad_i W_ij = f (x_i - x_j)
+        gz = -f * dx1
         dv0 = v[j, 0] - v[i, 0]
         dv1 = v[j, 1] - v[i, 1]
         # tensor products shared by the i and j updates
@@ -117,7 +144,7 @@ def _pass1_2d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
 
 
 @njit(cache=True, fastmath=False)
-def _pass1_3d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
+def _pass1_3d(pi, pj, x, v, m, vol, inv_h, fac, n_owned, A, Lt, G):
     # _pass1_2d written out for 3x3 (register accumulators a, l, c for A, Lt, G;
     # p, q the shared products (x_j - x_i) (x) gradW, (v_j - v_i) (x) gradW)
     A[:] = 0.0
@@ -148,15 +175,16 @@ def _pass1_3d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
             l00 = l01 = l02 = l10 = l11 = l12 = l20 = l21 = l22 = 0.0
             c00 = c01 = c02 = c10 = c11 = c12 = c20 = c21 = c22 = 0.0
         j = pj[k]
-        g0 = gradw[k, 0]
-        g1 = gradw[k, 1]
-        g2 = gradw[k, 2]
         dx0 = x[j, 0] - x[i, 0]
         dv0 = v[j, 0] - v[i, 0]
         dx1 = x[j, 1] - x[i, 1]
         dv1 = v[j, 1] - v[i, 1]
         dx2 = x[j, 2] - x[i, 2]
         dv2 = v[j, 2] - v[i, 2]
+        f = _grad_factor(dx0 * dx0 + dx1 * dx1 + dx2 * dx2, inv_h, fac)
+        g0 = -f * dx0
+        g1 = -f * dx1
+        g2 = -f * dx2
         p00 = dx0 * g0; p01 = dx0 * g1; p02 = dx0 * g2
         q00 = dv0 * g0; q01 = dv0 * g1; q02 = dv0 * g2
         p10 = dx1 * g0; p11 = dx1 * g1; p12 = dx1 * g2
@@ -189,14 +217,15 @@ def _pass1_3d(pi, pj, gradw, x, v, m, vol, n_owned, A, Lt, G):
 
 
 
-def pass1(pi, pj, gradw, x, v, m, rho, n_owned, A, Lt, G, vol=None):
+def pass1(pi, pj, x, v, m, rho, h, n_owned, A, Lt, G, vol=None):
     """One pass accumulating, per owned particle (uncorrected gradient),
 
         A_i  = sum_j V_j (x_j - x_i) (x) grad_i W_ij      [n_owned, dim, dim]
         Lt_i = sum_j V_j (v_j - v_i) (x) grad_i W_ij      (eq. 22 before M)
         G_i  = sum_j m_j (v_i - v_j) (x) grad_i W_ij      (eq. 20 before M)
 
-    with V_j = m_j / rho_j. For the j side all three tensors keep their sign
+    with V_j = m_j / rho_j and grad_i W_ij of the C6 kernel with smoothing
+    length h (computed per pair, see the module doc). For the j side all three tensors keep their sign
     (both factors flip), only the weight becomes V_i or m_i. A, Lt, G are
     zeroed inside; ``vol`` [row] is optional scratch for V.
     """
@@ -204,7 +233,8 @@ def pass1(pi, pj, gradw, x, v, m, rho, n_owned, A, Lt, G, vol=None):
         vol = np.empty(m.shape[0])
     _volumes(m, rho, vol)
     kern = _pass1_2d if x.shape[1] == 2 else _pass1_3d
-    kern(pi, pj, gradw, x, v, m, vol, int(n_owned), A, Lt, G)
+    inv_h, fac = kernel_constants(float(h), x.shape[1])
+    kern(pi, pj, x, v, m, vol, inv_h, fac, int(n_owned), A, Lt, G)
 
 
 @njit(cache=True, fastmath=False)
@@ -231,36 +261,37 @@ def finish_pass1(Lt, G, M, L33, drho):
     _finish(Lt, G, M, _AXES[Lt.shape[1]], L33, drho)
 
 
-@njit(cache=True, fastmath=False)
-def _viscosity(x, v, rho, i, j, dim, c, h, alpha, beta, eps_h2):
+@njit(cache=True, fastmath=False, inline="always")
+def _viscosity(vx, r2, rho_i, rho_j, c, h, alpha, beta, eps_h2):
     """Monaghan Pi_ij (SPEC section 2): only for approaching pairs (v_ij . x_ij < 0).
 
-    Standard form Pi = (-alpha c mu + beta mu^2)/rho_bar with
-    mu = h v_ij.x_ij/(r^2 + 0.01 h^2). SPEC's text writes "-alpha c h mu";
-    with the h already inside mu that would have units m^3/s^2, so the h is
-    taken once (this is the form whose shear viscosity is ~ alpha c h/8).
+    vx = v_ij . x_ij, r2 = |x_ij|^2. Standard form Pi = (-alpha c mu + beta
+    mu^2)/rho_bar with mu = h v_ij.x_ij/(r^2 + 0.01 h^2). SPEC's text writes
+    "-alpha c h mu"; with the h already inside mu that would have units
+    m^3/s^2, so the h is taken once (the form whose shear viscosity is
+    ~ alpha c h/8).
     """
-    vx = 0.0
-    r2 = 0.0
-    for a in range(dim):
-        dxa = x[i, a] - x[j, a]
-        vx += (v[i, a] - v[j, a]) * dxa
-        r2 += dxa * dxa
     if vx >= 0.0:
         return 0.0
     mu = h * vx / (r2 + eps_h2)
-    return (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho[i] + rho[j]))
+    return (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho_i + rho_j))
 
 
 @njit(cache=True, fastmath=False)
-def _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned, dv):
+def _inv_rho2(rho):
+    out = np.empty(rho.shape[0])         # 1/rho^2 once per row, not per pair
+    for i in range(rho.shape[0]):
+        out[i] = 1.0 / (rho[i] * rho[i])
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def _momentum_2d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_owned, dv):
     # 2-D plane strain: (x, z) components use sigma_xx, sigma_xz, sigma_zz
     # (Voigt 0, 4, 2). Row i's sum stays in registers while pi repeats.
     dv[:] = 0.0
     eps_h2 = 0.01 * h * h
-    inv_r2 = np.empty(rho.shape[0])      # 1/rho^2 once per row, not per pair
-    for i in range(rho.shape[0]):
-        inv_r2[i] = 1.0 / (rho[i] * rho[i])
+    inv_r2 = _inv_rho2(rho)
     npair = pi.shape[0]
     cur = -1
     f0i = f1i = 0.0
@@ -280,13 +311,18 @@ def _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned,
             sxz = sigma[i, 4] * ri2
             szz = sigma[i, 2] * ri2
         j = pj[k]
-        pij = _viscosity(x, v, rho, i, j, 2, c, h, alpha, beta, eps_h2)
+        d0 = x[i, 0] - x[j, 0]
+        d1 = x[i, 1] - x[j, 1]
+        r2 = d0 * d0 + d1 * d1
+        f = _grad_factor(r2, inv_h, fac)
+        gx = f * d0
+        gz = f * d1
+        vx = (v[i, 0] - v[j, 0]) * d0 + (v[i, 1] - v[j, 1]) * d1
+        pij = _viscosity(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
         rj2 = inv_r2[j]
         txx = sxx + sigma[j, 0] * rj2 - pij
         txz = sxz + sigma[j, 4] * rj2
         tzz = szz + sigma[j, 2] * rj2 - pij
-        gx = gradw[k, 0]
-        gz = gradw[k, 1]
         f0 = txx * gx + txz * gz
         f1 = txz * gx + tzz * gz
         mj = m[j]
@@ -298,17 +334,26 @@ def _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned,
 
 
 @njit(cache=True, fastmath=False)
-def _momentum_3d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned, vidx, dv):
+def _momentum_3d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_owned, vidx, dv):
     dv[:] = 0.0
     eps_h2 = 0.01 * h * h
-    inv_r2 = np.empty(rho.shape[0])
-    for i in range(rho.shape[0]):
-        inv_r2[i] = 1.0 / (rho[i] * rho[i])
+    inv_r2 = _inv_rho2(rho)
     t = np.empty((3, 3))      # sigma_i / rho_i^2 + sigma_j / rho_j^2 - Pi_ij I
+    g = np.empty(3)
     for k in range(pi.shape[0]):
         i = pi[k]
         j = pj[k]
-        pij = _viscosity(x, v, rho, i, j, 3, c, h, alpha, beta, eps_h2)
+        r2 = 0.0
+        vx = 0.0
+        for a in range(3):
+            da = x[i, a] - x[j, a]
+            g[a] = da
+            r2 += da * da
+            vx += (v[i, a] - v[j, a]) * da
+        f = _grad_factor(r2, inv_h, fac)
+        for a in range(3):
+            g[a] *= f
+        pij = _viscosity(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
         ri2 = inv_r2[i]
         rj2 = inv_r2[j]
         for a in range(3):
@@ -317,24 +362,27 @@ def _momentum_3d(pi, pj, gradw, x, v, m, rho, sigma, c, h, alpha, beta, n_owned,
                 t[a, b] = sigma[i, q] * ri2 + sigma[j, q] * rj2
             t[a, a] -= pij
         for a in range(3):
-            f = t[a, 0] * gradw[k, 0] + t[a, 1] * gradw[k, 1] + t[a, 2] * gradw[k, 2]
-            dv[i, a] += m[j] * f
+            fa = t[a, 0] * g[0] + t[a, 1] * g[1] + t[a, 2] * g[2]
+            dv[i, a] += m[j] * fa
             if j < n_owned:
-                dv[j, a] -= m[i] * f
+                dv[j, a] -= m[i] * fa
 
 
-def momentum(pi, pj, gradw, x, v, m, rho, sigma_voigt, c, h, alpha, beta, n_owned, dv):
+def momentum(pi, pj, x, v, m, rho, sigma_voigt, c, h, alpha, beta, n_owned, dv):
     """Acceleration dv [n_owned, dim] of eq. 21 without gravity (added by the caller).
 
-    Uses the uncorrected antisymmetric gradient, so sum_i m_i dv_i = 0 to
-    round-off when all rows are owned. sigma_voigt [row, 6] is the total
-    stress (owned and ghost rows), Pa, tension positive; c the numerical
-    sound speed (m/s) in Pi_ij; alpha, beta the Monaghan coefficients
-    (Pi_ij = (-alpha c mu_ij + beta mu_ij^2)/rho_bar, mu_ij carrying the h).
-    In 2-D only sigma_xx, sigma_xz, sigma_zz enter. dv is zeroed inside.
+    Uses the uncorrected antisymmetric gradient (computed per pair from x
+    and the smoothing length h), so sum_i m_i dv_i = 0 to round-off when all
+    rows are owned. sigma_voigt [row, 6] is the total stress (owned and
+    ghost rows), Pa, tension positive; c the numerical sound speed (m/s) in
+    Pi_ij; alpha, beta the Monaghan coefficients (Pi_ij = (-alpha c mu_ij +
+    beta mu_ij^2)/rho_bar, mu_ij carrying the h). In 2-D only sigma_xx,
+    sigma_xz, sigma_zz enter. dv is zeroed inside.
     """
-    args = (float(c), float(h), float(alpha), float(beta), int(n_owned))
-    if x.shape[1] == 2:
-        _momentum_2d(pi, pj, gradw, x, v, m, rho, sigma_voigt, *args, dv)
+    dim = x.shape[1]
+    inv_h, fac = kernel_constants(float(h), dim)
+    args = (float(c), float(h), float(alpha), float(beta), inv_h, fac, int(n_owned))
+    if dim == 2:
+        _momentum_2d(pi, pj, x, v, m, rho, sigma_voigt, *args, dv)
     else:
-        _momentum_3d(pi, pj, gradw, x, v, m, rho, sigma_voigt, *args, _VOIGT_OF, dv)
+        _momentum_3d(pi, pj, x, v, m, rho, sigma_voigt, *args, _VOIGT_OF, dv)

@@ -1,7 +1,8 @@
 """One evaluation of the rates: the step recipe of DESIGN.md property 4.
 
-    halo.build(x, v, rho, m, kind)         # ranks and periodic images
+    halo.build(x, v, rho, m, kind)         # ranks and periodic images, radius 2h + skin
     pairs = find_pairs(x)                  # half list, owned first
+      (later evaluations of the same step: halo.refresh(x, v, rho), same pairs)
     pass 1: A_i, L_i (eq. 22), drho (eq. 20)   corrected gradient M_i = A_i^-T
     local : sigma_v(D), dsigma_h/dt            material stage
     halo.refresh(sigma)                    # ghost stresses consistent
@@ -10,6 +11,14 @@
 The halo object is passed in (duck-typed: ``build``, ``refresh``); this
 module never imports mpi4py. Scenes with imposed velocity stop after the
 local stage (no ghost stress, no momentum pass).
+
+Pair-list reuse within a step (issue 9): ``begin_step(skin)`` makes the next
+evaluation build the ghosts and the half list with radius 2h + skin; the
+other evaluations of that step refresh the ghost positions and reuse both.
+The caller chooses skin >= the largest change of any pair distance between
+the evaluations (2 x stage shift x dt x max speed), so every pair closer
+than 2h at a later stage is in the list; pairs beyond 2h get a zero kernel
+gradient, so results equal a fresh search up to summation order.
 """
 from __future__ import annotations
 
@@ -49,7 +58,10 @@ class RateEvaluator:
         self.n_fallback = 0
         self.n_pairs = 0
         self._scratch_n = -1
-        self._w, self._gw = np.empty(0), np.empty((0, scene.dim))
+        self._vol = np.empty(0)                        # [row] V = m / rho scratch of pass 1
+        self._skin = None             # this step's pair-list skin (m); None: search every call
+        self._reuse = False           # a list of this step exists and may be reused
+        self.n_builds = 0             # pair searches done (for tests and the benchmark)
         self.walls = scene.walls
         if self.walls is not None:
             # Only scenes with walls import (and so compile) the wall kernels.
@@ -68,26 +80,44 @@ class RateEvaluator:
             self.fallback = np.zeros(n, dtype=np.int8)
             self._scratch_n = n
 
-    def __call__(self, p, t):
-        tm = self.timers
-        t0 = time.perf_counter()
-        sc = self.scene
-        if sc.imposed_velocity is not None:
-            p.owned("v")[...] = sc.imposed_velocity(p.owned("x"), t)
-        self.halo.build(p, GHOST_FIELDS)
-        t0 = tm.add("halo", t0)
+    def begin_step(self, skin):
+        """Next call builds halo + pairs with radius 2h + skin; later calls in the step reuse them."""
+        self._skin = skin
+        self._reuse = False
+
+    def end_step(self):
+        self._skin = None
+        self._reuse = False
+
+    def _pairs_for(self, p):
+        """(pi, pj): a fresh half list (halo built first) or this step's list (ghosts refreshed)."""
+        if self._reuse:
+            self.halo.refresh(p, ["x", "v", "rho"])     # images get their periodic shift
+            return self._pi, self._pj
+        radius = self.radius + (self._skin or 0.0)
+        self.halo.build(p, GHOST_FIELDS, radius)
         try:
-            pi, pj = self.pairs.find(p.x, p.n_owned, self.radius)
+            pi, pj = self.pairs.find(p.x, p.n_owned, radius)
         except NeighbourGridError as exc:      # SPEC 7: a particle flung far away
             row = exc.row
             who = f"particle id {int(p.id[row])}" if row is not None and 0 <= row < p.n_total else "a particle"
             raise NeighbourGridError(f"{who} at x = {exc.position} is far outside the cloud: {exc}",
                                      row, exc.position) from None
+        self.n_builds += 1
+        self._pi, self._pj = pi, pj
+        self._reuse = self._skin is not None
+        return pi, pj
+
+    def __call__(self, p, t):
+        if self._vol.shape[0] < p.n_total:
+            self._vol = np.empty(2 * p.n_total)
+        tm = self.timers
+        t0 = time.perf_counter()
+        sc = self.scene
+        if sc.imposed_velocity is not None:
+            p.owned("v")[...] = sc.imposed_velocity(p.owned("x"), t)
+        pi, pj = self._pairs_for(p)
         self.n_pairs = len(pi)
-        if len(self._w) < len(pi):                   # pair buffers reused across calls
-            self._w, self._gw = np.empty(2 * len(pi)), np.empty((2 * len(pi), self.dim))
-        w, gradw = pair_kernel(p.x, pi, pj, self.h, self.dim,
-                               out=(self._w[:len(pi)], self._gw[:len(pi)]))
         t0 = tm.add("neighbours", t0)
 
         n = p.n_owned
@@ -97,14 +127,14 @@ class RateEvaluator:
             if len(self._wi) < len(pi):
                 self._wi, self._wj = np.empty(len(pi), np.int32), np.empty(len(pi), np.int32)
                 self._ww = np.empty(len(pi))
-            nw = self._bnd.wall_pairs(pi, pj, w, p.kind, self._wi, self._wj, self._ww)
+            nw = self._bnd.wall_pairs(pi, pj, p.x, self.h, p.kind, self._wi, self._wj, self._ww)
             wi, wj, ww = self._wi[:nw], self._wj[:nw], self._ww[:nw]
             u, c, om = self.walls.motion.rigid(t, self.dim)
             self._bnd.wall_velocity(wi, wj, ww, p.kind, p.x, p.v, n, u, c, om, p.v)
             self.halo.refresh(p, ["v"])
             t0 = tm.add("walls", t0)
         self._scratch(n)
-        pass1(pi, pj, gradw, p.x, p.v, p.m, p.rho, n, self.A, self.Lt, self.G)
+        pass1(pi, pj, p.x, p.v, p.m, p.rho, self.h, n, self.A, self.Lt, self.G, self._vol)
         t0 = tm.add("rates", t0)
         M = self.M
         if self.num["renormalise"]:
@@ -135,7 +165,7 @@ class RateEvaluator:
             self.halo.refresh(p, ["sigma"])
             t0 = tm.add("halo", t0)
         dv = p.owned("dv")
-        momentum(pi, pj, gradw, p.x, p.v, p.m, p.rho, p.sigma, self.num["c"], self.h,
+        momentum(pi, pj, p.x, p.v, p.m, p.rho, p.sigma, self.num["c"], self.h,
                  self.num["alpha_av"], self.num["beta_av"], n, dv)
         t0 = tm.add("rates", t0)
         if self.walls is not None and self.num["wall_repulsion"]:
@@ -158,6 +188,7 @@ class RateEvaluator:
         """First-order MLS filter of sigma_h (SPEC 2.3); returns the skipped count."""
         from .regularisation import mls_filter
         t0 = time.perf_counter()
+        self._reuse = False                    # the search below replaces the step's list
         self.halo.build(p, GHOST_FIELDS + ["sigma_h"])
         pi, pj = self.pairs.find(p.x, p.n_owned, self.radius)
         w, _ = pair_kernel(p.x, pi, pj, self.h, self.dim)

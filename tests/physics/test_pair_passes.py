@@ -24,7 +24,7 @@ def rates(x, v, m, rho, n_owned, renorm=True, det_min=DET_MIN, cond_max=COND_MAX
     _, g = pair_kernel(x, pi, pj, H, dim)
     A = np.empty((n_owned, dim, dim))
     Lt, G = np.empty_like(A), np.empty_like(A)
-    pass1(pi, pj, g, x, v, m, rho, n_owned, A, Lt, G)
+    pass1(pi, pj, x, v, m, rho, H, n_owned, A, Lt, G)
     fb = np.zeros(n_owned, np.int8)
     if renorm:
         M = np.empty_like(A)
@@ -233,7 +233,7 @@ def test_momentum_direct_and_conservation(dim, n_owned_frac):
     pi, pj = find_pairs(x, n_owned, 2 * H)
     _, g = pair_kernel(x, pi, pj, H, dim)
     dv = np.empty((n_owned, dim))
-    momentum(pi, pj, g, x, v, m, rho, sig, c, H, alpha, beta, n_owned, dv)
+    momentum(pi, pj, x, v, m, rho, sig, c, H, alpha, beta, n_owned, dv)
     ref = _momentum_direct(x, v, m, rho, sig, c, alpha, beta, n_owned)
     scale = np.abs(ref).max()
     assert np.abs(dv - ref).max() < 1e-12 * scale
@@ -246,10 +246,10 @@ def test_momentum_direct_and_conservation(dim, n_owned_frac):
         sig2 = sig.copy()
         sig2[:, [1, 3, 5]] = rng.normal(size=(n, 3)) * 1e6
         dv2 = np.empty_like(dv)
-        momentum(pi, pj, g, x, v, m, rho, sig2, c, H, alpha, beta, n_owned, dv2)
+        momentum(pi, pj, x, v, m, rho, sig2, c, H, alpha, beta, n_owned, dv2)
         assert np.array_equal(dv, dv2)
     dv0 = np.empty_like(dv)
-    momentum(pi, pj, g, x, v, m, rho, sig, c, H, 0.0, 0.0, n_owned, dv0)
+    momentum(pi, pj, x, v, m, rho, sig, c, H, 0.0, 0.0, n_owned, dv0)
     assert np.abs(dv0 - dv).max() > 1e-6 * scale
 
 

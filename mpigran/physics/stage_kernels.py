@@ -1,0 +1,103 @@
+"""Fused per-particle loops of the material stage and the step control.
+
+Each replaces a chain of numpy temporaries (masks, fancy-indexed copies,
+einsum) that cost ~10 % of a 100k-particle step (issue 9 profile) with one
+pass over the owned rows. Arrays: sigma* [n, 6] Voigt, rho [n], kind [n],
+v / dv [n, dim], L [n, 3, 3].
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..materials.bagnold import _dev_rate
+from ..particles import GRANULAR, WALL
+
+
+@njit(cache=True, fastmath=False)
+def viscous_part(sigma, sigma_h, out):
+    """out = sigma - sigma_h (the collisional stress of the last evaluation)."""
+    for p in range(sigma.shape[0]):
+        for k in range(6):
+            out[p, k] = sigma[p, k] - sigma_h[p, k]
+
+
+@njit(cache=True, fastmath=False)
+def cap_density_and_total_stress(rho, rho_min, rho_max, sigma_h, sigma_v, kind, sigma, rebuild):
+    """SPEC 3.5 void-ratio caps on rho, then (if ``rebuild``) sigma = sigma_h + sigma_v
+    (walls keep theirs).
+
+    Returns (n capped at e_max, n capped at e_min).
+    """
+    n_lo = 0
+    n_hi = 0
+    for p in range(rho.shape[0]):
+        if rho[p] < rho_min:
+            rho[p] = rho_min
+            n_lo += 1
+        elif rho[p] > rho_max:
+            rho[p] = rho_max
+            n_hi += 1
+        if rebuild and kind[p] != WALL:
+            for k in range(6):
+                sigma[p, k] = sigma_h[p, k] + sigma_v[p, k]
+    return n_lo, n_hi
+
+
+@njit(cache=True, fastmath=False)
+def max_granular_norm(a, kind):
+    """max |a_i| over GRANULAR rows (0 if none): accelerations for the time step."""
+    m = 0.0
+    for p in range(a.shape[0]):
+        if kind[p] != GRANULAR:
+            continue
+        s = 0.0
+        for d in range(a.shape[1]):
+            s += a[p, d] * a[p, d]
+        m = max(m, s)
+    return math.sqrt(m)
+
+
+@njit(cache=True, fastmath=False)
+def fastest_granular(v, kind):
+    """(row, |v|) of the fastest GRANULAR row; row -1 if none."""
+    best = -1
+    m = -1.0
+    for p in range(v.shape[0]):
+        if kind[p] != GRANULAR:
+            continue
+        s = 0.0
+        for d in range(v.shape[1]):
+            s += v[p, d] * v[p, d]
+        if s > m:
+            m = s
+            best = p
+    return best, math.sqrt(max(m, 0.0))
+
+
+@njit(cache=True, fastmath=False)
+def first_non_finite(a):
+    """(first row with a non-finite entry or -1, number of such rows); a [n, k]."""
+    first = -1
+    count = 0
+    for p in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            if not math.isfinite(a[p, k]):
+                if first < 0:
+                    first = p
+                count += 1
+                break
+    return first, count
+
+
+@njit(cache=True, fastmath=False)
+def max_kinematic_viscosity(l, rho, k_v):
+    """max_i 2 k_v sqrt(J2(D_i)) / rho_i (m^2/s), the Bagnold viscosity bound of the time step."""
+    dstar = np.empty((3, 3))
+    m = 0.0
+    for p in range(l.shape[0]):
+        _, j2 = _dev_rate(l[p], dstar)
+        m = max(m, 2.0 * k_v * math.sqrt(j2) / rho[p])
+    return m
