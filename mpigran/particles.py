@@ -2,8 +2,9 @@
 
 Layout: owned particles occupy rows ``[0, n_owned)``, ghosts (copies of
 neighbours' particles or periodic images) rows ``[n_owned, n_total)``.
-Every field is a numpy buffer with spare capacity; growth doubles the
-capacity so that appending is amortised O(1) and no step copies everything.
+Every field is a numpy buffer with spare capacity; growth multiplies the
+capacity by GROWTH so that appending is amortised O(1) and no step copies
+everything (1.25, not 2: at 1M particles every spare row costs ~0.45 kB).
 
 Fields are declared in ``FIELDS`` with their per-particle shape and unit; a
 scene allocates only the fields it needs (``Particles(dim, names)``).
@@ -19,6 +20,8 @@ import numpy as np
 GRANULAR = 0   # material particle, momentum solved (or element-test particle)
 WALL = 1       # dummy boundary particle with prescribed motion (SPEC section 5)
 IMPOSED = 2    # velocity imposed from the job, e.g. element-test buffer layers
+
+GROWTH = 1.25      # capacity factor when rows run out
 
 # Voigt order of symmetric 3x3 tensors: index -> (row, col).
 VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
@@ -107,7 +110,7 @@ class Particles:
             return
         cap = self._cap
         while cap < n:
-            cap *= 2
+            cap = int(cap * GROWTH) + 16
         nt = self.n_total
         for name, b in self._buf.items():
             nb = np.zeros((cap, *b.shape[1:]), dtype=b.dtype)

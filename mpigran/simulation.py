@@ -49,7 +49,7 @@ def build_particles(ctx, scene):
     N = scene.n_global
     lo = (N * ctx.rank) // ctx.size
     hi = (N * (ctx.rank + 1)) // ctx.size
-    p = Particles(scene.dim, scene.fields, capacity=max(16, 2 * (hi - lo)))
+    p = Particles(scene.dim, scene.fields, capacity=max(16, int(1.15 * (hi - lo)) + 64))   # + ghosts
     if hi > lo:
         p.append_owned(scene.generate(lo, hi))
     return p

@@ -153,7 +153,7 @@ class SnapshotWriter:
     """
 
     def __init__(self, comm, run_dir, dim, n_global, meta: dict | None = None,
-                 precision="float64", xdmf=True, max_runs=1024):
+                 precision="float64", xdmf=True, max_runs=1024, chunk_rows=131072):
         if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {dim}")
         if precision not in ("float32", "float64"):
@@ -166,6 +166,7 @@ class SnapshotWriter:
         self.precision = np.dtype(precision)
         self.meta = dict(meta or {})
         self.max_runs = int(max_runs)
+        self.chunk_rows = int(chunk_rows)      # rows per collective write (bounds transient memory)
         self.index = None
         if comm.Get_rank() == 0:
             os.makedirs(self.snap_dir, exist_ok=True)
@@ -205,38 +206,63 @@ class SnapshotWriter:
                              f"(got {n_sum} rows, {bad_sum} ranks with bad/duplicate ids)")
         starts, lengths = id_runs(sid)
         exchange = comm.allreduce(starts.shape[0], op=MPI.MAX) > self.max_runs
+        del starts, lengths
 
-        stored = {"id": ids}
+        # Stored datasets: name -> (source field, transform). One field at a time
+        # is prepared, sorted by id and written, so the transient memory is one
+        # field's copy, not the whole snapshot's (issue 9: <= 1 kB/particle).
+        plan = {"id": ("id", None)}
         for name, arr in fields.items():
             if name == "id":
                 continue
-            arr = np.asarray(arr)
-            if arr.shape[0] != n_loc:
-                raise ValueError(f"field {name!r} has {arr.shape[0]} rows, ids {n_loc}")
-            stored[name] = prepare_field(name, arr, self.dim, self.precision)
+            if np.shape(arr)[0] != n_loc:
+                raise ValueError(f"field {name!r} has {np.shape(arr)[0]} rows, ids {n_loc}")
+            plan[name] = (name, None)
             if self.dim == 2 and name in ("x", "v"):
-                stored[name + "3"] = pad_to_3d(stored[name])
+                plan[name + "3"] = (name, pad_to_3d)
+        arrays = dict(fields, id=ids)
+
+        def stored(k, rows=slice(None)):
+            src, fn = plan[k]
+            arr = np.asarray(arrays[src])[rows]
+            arr = prepare_field(src, arr, self.dim, self.precision) if src != "id" else arr
+            return fn(arr) if fn is not None else arr
+
         # Same dataset order on every rank (creation is collective).
-        names = sorted(stored)
-        shapes = {k: stored[k].shape[1:] for k in names}
-        dtypes = {k: stored[k].dtype.str for k in names}
+        names = sorted(plan)
+        probe = {k: stored(k, slice(0, 0)) for k in names}    # shapes and dtypes, no data
+        shapes = {k: probe[k].shape[1:] for k in names}
+        dtypes = {k: probe[k].dtype.str for k in names}
         ref = comm.bcast((names, shapes, dtypes), root=0)
         if ref != (names, shapes, dtypes):
             raise ValueError(f"snapshot {step}: ranks disagree on fields/shapes/dtypes")
-
-        rows = [stored[k][order] for k in names]  # [n_owned, ...] sorted by id
         if exchange:
-            sid, rows = to_id_blocks(comm, ids[order], rows, self.n_global)
-            starts, lengths = id_runs(sid)
+            sorted_ids = ids[order]
+            sid = to_id_blocks(comm, sorted_ids, [], self.n_global)[0]
+            chunks = [(id_runs(sid), None)]          # exchanged rows: one write per field
+        else:
+            # Rows in id order, CHUNK at a time: the same number of collective writes on
+            # every rank (empty selections where a rank has no rows left).
+            n_chunks = int(comm.allreduce(-(-n_loc // self.chunk_rows), op=MPI.MAX))
+            chunks = []
+            for c in range(max(n_chunks, 1)):
+                sel = order[c * self.chunk_rows:(c + 1) * self.chunk_rows]
+                chunks.append((id_runs(ids[sel]), sel))
         final = os.path.join(self.snap_dir, snapshot_name(step))
         tmp = os.path.join(self.snap_dir, "." + snapshot_name(step) + ".tmp")
         dxpl = collective_dxpl()
         with h5py.File(tmp, "w", driver="mpio", comm=comm) as f:
             write_attrs(f, self._file_attrs(step, t, dt))
-            for k, data in zip(names, rows):
-                d = f.create_dataset(k, shape=(self.n_global, *shapes[k]), dtype=stored[k].dtype)
+            for k in names:
+                d = f.create_dataset(k, shape=(self.n_global, *shapes[k]), dtype=probe[k].dtype)
                 d.attrs["unit"] = UNITS.get(k, "")
-                write_rows(d, starts, lengths, data, dxpl)
+                for (starts, lengths), sel in chunks:
+                    if sel is None:
+                        data = to_id_blocks(comm, sorted_ids, [stored(k, order)], self.n_global)[1][0]
+                    else:
+                        data = stored(k, sel)               # [chunk rows, ...] in id order
+                    write_rows(d, starts, lengths, data, dxpl)
+                    del data
         comm.Barrier()  # every rank has closed the file
         nbytes = 0
         if comm.Get_rank() == 0:

@@ -69,6 +69,14 @@ def test_three_rank_3d_run_float64(run3d):
         assert _check_file(run3d / "snapshots" / name, 3, 500, "float64", 10 * k, 0.1 * k) == 3
 
 
+def test_chunked_rows_give_the_same_file(tmp_path):
+    """Rows written CHUNK at a time (uneven: 3 ranks, 37-row chunks) land at their ids."""
+    from io_helpers import run_mpi
+    out = run_mpi(3, "write_run.py", tmp_path / "chunked", 1000, 1, 2, "float64", 0, 1024, 37)
+    assert "exchanged=False" in out
+    assert _check_file(tmp_path / "chunked" / "snapshots" / "snap_00000000.h5", 2, 1000, "float64", 0, 0.0) == 3   # written by 3 ranks
+
+
 def test_missing_particle_raises_on_every_rank(tmp_path):
     from io_helpers import run_mpi
     assert "RAISED-ON-ALL" in run_mpi(2, "bad_rows.py", tmp_path / "bad")
