@@ -80,10 +80,17 @@ class Log:
             self.warn(w)
         self.info("\n".join(lines))
 
-    def progress(self, step, t, dt, t_end, wall_elapsed, particle_steps_per_s, t_start=0.0):
-        """One line: step, t, dt, % done, wall time, ETA (from the mean rate so far)."""
+    def progress(self, step, t, dt, t_end, wall_elapsed, particle_steps_per_s, t_start=0.0,
+                 t_wall0=None):
+        """One line: step, t, dt, % done, wall time, ETA (from the mean rate so far).
+
+        t_wall0: simulated time when the wall clock started (a restart's t), so the
+        ETA uses the simulated time advanced in ``wall_elapsed`` only.
+        """
         frac = (t - t_start) / (t_end - t_start) if t_end > t_start else 0.0
-        eta = wall_elapsed * (1.0 - frac) / frac if frac > 0 else float("inf")
+        t0 = t_start if t_wall0 is None else t_wall0
+        done = t - t0
+        eta = wall_elapsed * (t_end - t) / done if done > 0 else float("inf")
         self.info(f"step {step:8d}  t {t:.6g} s  dt {dt:.3e} s  {100.0 * frac:5.1f}%  "
                   f"wall {_duration(wall_elapsed)}  ETA {_duration(max(eta, 0.0))}  "
                   f"{particle_steps_per_s:.3g} particle-steps/s")

@@ -246,7 +246,7 @@ class Simulation:
         max_steps = job["time"]["max_steps"] or 2 ** 62
         self.start()
         wall0 = time.perf_counter()
-        steps0 = self.step
+        steps0, t0 = self.step, self.t
         last_progress = wall0
         status = "completed"
         while self.t < t_end - 1e-12 * max(1.0, abs(t_end)) and self.step < max_steps:
@@ -257,7 +257,7 @@ class Simulation:
                 last_progress = now
                 rate = self.n_global * (self.step - steps0) / max(now - wall0, 1e-9)
                 log.progress(self.step, self.t, self.dt, t_end, now - wall0, rate,
-                             t_start=self.scene.t_start)
+                             t_start=self.scene.t_start, t_wall0=t0)
             if signalled > 0:
                 status = f"stopped by signal {int(signalled)}"
                 break

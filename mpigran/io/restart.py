@@ -117,8 +117,10 @@ def write_checkpoint(comm, path, step, t, dt, ids, fields: dict, local_order=Non
 
 
 def resolve_checkpoint(path) -> str:
-    """Run folder, its checkpoints/ folder (both via ``latest``) or a checkpoint file."""
+    """Run folder, its checkpoints/ folder, the ``latest`` pointer itself, or a checkpoint file."""
     path = os.path.abspath(os.fspath(path))
+    if os.path.isfile(path) and os.path.basename(path) == LATEST:
+        path = os.path.dirname(path)
     if os.path.isfile(path):
         return path
     cdir = path if os.path.isfile(os.path.join(path, LATEST)) else os.path.join(path, CKPT_DIR)

@@ -34,3 +34,10 @@ def test_restart_same_rank_count(ckpt_run):
 
 def test_restart_more_ranks(ckpt_run):
     assert "OK step=15 ranks 2->3" in run_mpi(3, "ckpt_read.py", ckpt_run, 1001)
+
+
+def test_restart_path_forms_resolve_to_the_latest_checkpoint(ckpt_run):
+    from mpigran.io.restart import resolve_checkpoint
+    want = str(ckpt_run / "checkpoints" / "ckpt_00000015.h5")
+    for form in (ckpt_run, ckpt_run / "checkpoints", ckpt_run / "checkpoints" / "latest", want):
+        assert resolve_checkpoint(form) == want, form

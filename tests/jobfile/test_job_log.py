@@ -55,3 +55,12 @@ def test_rank_local_error(capsys):
     Log(3).error("particle 7 flew", all_ranks=True)
     err = capsys.readouterr().err
     assert "collective" not in err and "error: particle 7 flew" in err
+
+
+def test_eta_after_a_restart_uses_only_the_time_advanced_since():
+    buf = io.StringIO()
+    # restarted at t = 0.5: 0.1 s simulated in 30 s of wall time, 0.4 s to go -> 120 s
+    Log(0, stream=buf).progress(step=100, t=0.6, dt=1e-5, t_end=1.0, wall_elapsed=30.0,
+                                particle_steps_per_s=2e6, t_wall0=0.5)
+    line = buf.getvalue()
+    assert " 60.0%" in line and "ETA 2m00s" in line, line
