@@ -19,29 +19,39 @@ def _c(name, job, sets, knob, value, ranks=2):
 
 
 def incline_cases(quick):
+    """dx series at the job's chi; chi at H/15 (the paper's 0.05 among them) and at H/30
+    (where chi = 1 compacts the layer, docs/numerics.md); Heun; MLS interval.
+
+    Quick: the coarse grids H/8-H/15 at chi = 1 (validated there: same profile as
+    chi = 0.5 within 1 %), so the quick study stays within its time budget.
+    """
     H = 0.03
-    ns = (8, 10, 15) if quick else (10, 15, 30)      # H/8 is the coarsest: periodic length >= 4h
     t_end = 2.0 if quick else 3.0
     out = []
     for th in ("27_5",) if quick else ("27_5", "30"):
-        base = [f"time.t_end={t_end}", "output.interval=0.1"]
+        job = f"jobs/incline_{th}.toml"
+        base = [f"time.t_end={t_end}", "output.interval=0.1"] + (["numerics.chi=1.0"] if quick else [])
+        ns = (8, 10, 15) if quick else (10, 15, 30)      # H/8 is the coarsest: periodic length >= 4h
         for n in ns:
-            out.append(_c(f"theta{th}_dx{n}", f"jobs/incline_{th}.toml",
-                          base + [f"scene.dx={H / n!r}"], "dx", H / n))
+            out.append(_c(f"theta{th}_dx{n}", job, base + [f"scene.dx={H / n!r}"], "dx", H / n))
+        if th != "27_5":                                 # second angle: dx series and chi = 1 at H/30
+            out.append(_c(f"theta{th}_dx30_chi1.0", job, base + [f"scene.dx={H / 30!r}", "numerics.chi=1.0"],
+                          "chi", 1.0))
+            continue
         n_mid = ns[1]
-        for chi in ((0.5,) if quick else (0.05, 0.2, 0.5)):
-            out.append(_c(f"theta{th}_dx{n_mid}_chi{chi}", f"jobs/incline_{th}.toml",
-                          base + [f"scene.dx={H / n_mid!r}", f"numerics.chi={chi}"], "chi", chi))
-        out.append(_c(f"theta{th}_dx{n_mid}_kdk", f"jobs/incline_{th}.toml",
+        chis = [(n_mid, 0.5)] if quick else [(15, 0.05), (15, 0.2), (15, 1.0), (30, 1.0), (30, 0.3)]
+        for n, chi in chis:
+            out.append(_c(f"theta{th}_dx{n}_chi{chi}", job,
+                          base + [f"scene.dx={H / n!r}", f"numerics.chi={chi}"], "chi", chi))
+        out.append(_c(f"theta{th}_dx{n_mid}_kdk", job,
                       base + [f"scene.dx={H / n_mid!r}", "numerics.integrator=kick_drift_kick"],
                       "integrator", "kick_drift_kick"))
         for reg in ((50,) if quick else (25, 50, 200)):
-            out.append(_c(f"theta{th}_dx{n_mid}_reg{reg}", f"jobs/incline_{th}.toml",
+            out.append(_c(f"theta{th}_dx{n_mid}_reg{reg}", job,
                           base + [f"scene.dx={H / n_mid!r}", f"numerics.regularise_interval={reg}"],
                           "regularise", reg))
     if not quick:
-        out.append(_c("theta26_dx15", "jobs/incline_26.toml", [f"time.t_end={t_end}", f"scene.dx={H / 15!r}"],
-                      "dx", H / 15))
+        out.append(_c("theta26_dx30", "jobs/incline_26.toml", [f"time.t_end={t_end}"], "dx", H / 30))
     return out
 
 

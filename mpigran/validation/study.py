@@ -50,7 +50,18 @@ def _record(scene, case, summ, resumed=False):
     except (KeyError, TypeError) as exc:
         rec.update(error=None, value_measured=None, reference=None, unit="", message=f"no metric: {exc}")
     rec["measured"] = s.get("measured", {})
+    rec["chi"] = case_chi(case)
     return rec
+
+
+def case_chi(case):
+    """The Courant factor a case runs with: its --set, else the job file's numerics.chi."""
+    sets = [s for s in case["sets"] if s.startswith("numerics.chi=")]
+    if sets:
+        return float(sets[-1].split("=", 1)[1])         # the last --set wins
+    import tomllib
+    with open(os.path.join(TOP, case["job"]), "rb") as fh:
+        return float(tomllib.load(fh).get("numerics", {}).get("chi", 0.2))
 
 
 def observed_order(h, err):
@@ -113,10 +124,17 @@ def analyse(scene, records):
         errs = [r["error"] for r in g]
         res[f"{key}_errors_coarse_to_fine"] = errs
         res[f"{key}_observed_order"] = observed_order([r["value"] for r in g], errs)
-    chi = [r for r in records if r["knob"] == "chi" and r["status"] == "completed" and r.get("error") is not None]
-    if chi:
-        best = min(chi, key=lambda r: r["error"] * r["wall_time_s"])
-        res["best_chi_accuracy_per_second"] = best["value"]
+    # best accuracy per second (smallest error x wall time) among the runs of one resolution
+    # that differ only in chi: "theta27_5_dx30_chi0.3" and the dx series' "theta27_5_dx30"
+    by_res = {}
+    for r in records:
+        if r["knob"] in ("chi", "dx") and r["status"] == "completed" and r.get("error") is not None:
+            by_res.setdefault(r["case"].split("_chi")[0], []).append(r)
+    for key, g in sorted(by_res.items()):
+        if len({r.get("chi") for r in g}) < 2:
+            continue
+        best = min(g, key=lambda r: r["error"] * r["wall_time_s"])
+        res[f"{key}_best_chi_accuracy_per_second"] = best.get("chi")
     return res
 
 
