@@ -164,6 +164,18 @@ def write_docs(scene, records, res, docs, quick):
         fig.tight_layout(); fig.savefig(os.path.join(d, "work_precision.png"), dpi=110); plt.close(fig)
     with open(os.path.join(d, "README.md"), "w") as fh:
         fh.write(_readme(scene, records, res, quick))
+    with open(os.path.join(d, "records.json"), "w") as fh:   # the summary merges scenes from these
+        json.dump({"records": records, "results": res}, fh, indent=1, default=str)
+
+
+def load_scene(docs, scene):
+    """(records, results) a previous study of ``scene`` wrote to docs/<scene>/, or None."""
+    path = os.path.join(docs, scene, "records.json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as fh:
+        d = json.load(fh)
+    return d["records"], d["results"]
 
 
 METRIC_TEXT = {
