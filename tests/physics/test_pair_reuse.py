@@ -23,15 +23,17 @@ def _last(path):
     return {f: np.asarray(snap[f]) for f in FIELDS}
 
 
-@pytest.mark.parametrize("name,steps", [("collapse_quick", 120), ("incline_27_5", 60)])
-def test_reuse_matches_fresh_search(tmp_path, name, steps):
+@pytest.mark.parametrize("name,steps,integrator", [("collapse_quick", 120, "predictor_corrector"),
+                                                   ("collapse_quick", 80, "kick_drift_kick"),
+                                                   ("incline_27_5", 60, "predictor_corrector")])
+def test_reuse_matches_fresh_search(tmp_path, name, steps, integrator):
     over = {"time": {"max_steps": steps}}
     if name == "incline_27_5":
         over["scene"] = {"dx": 0.003, "length": 0.036}   # periodic length > 2 (2h + skin)
     res = {}
     for reuse in (True, False):
         d = _job(name, **over)
-        d.setdefault("numerics", {})["pair_reuse"] = reuse
+        d.setdefault("numerics", {}).update(pair_reuse=reuse, integrator=integrator)
         s = run_serial(d, tmp_path / f"r{int(reuse)}", name=name)
         assert s["steps"] == steps
         res[reuse] = (_last(tmp_path / f"r{int(reuse)}"), s)
