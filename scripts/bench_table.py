@@ -12,10 +12,11 @@ TOP = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = os.path.join(TOP, ".venv", "bin", "python")
 
 
-def case(n_ranks, n, steps, h_over_dx, scene="granular"):
+def case(n_ranks, n, steps, h_over_dx, scene="granular", env_extra=None):
     cmd = mpirun_command(n_ranks) + [PY, "-m", "mpigran.bench", "--n", str(n), "--steps", str(steps),
                                      "--h-over-dx", str(h_over_dx), "--scene", scene]
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=TOP, env=dict(os.environ))
+    env = dict(os.environ, **(env_extra or {}))
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=TOP, env=env)
     if res.returncode != 0:
         sys.exit(f"bench case failed: {' '.join(cmd)}\n{res.stderr}")
     return json.loads(res.stdout)
@@ -35,13 +36,22 @@ def main():
     else:
         plan = [(1, 10_000), (1, 100_000), (1, 1_000_000), (2, 100_000), (2, 1_000_000), (2, 200_000)]
     t0 = time.time()
+    compile_s = None
+    if not a.quick:
+        # Cold Numba cache (an empty NUMBA_CACHE_DIR): the first evaluation compiles every kernel.
+        import tempfile
+        with tempfile.TemporaryDirectory() as cache:
+            compile_s = case(1, 10_000, 1, a.h_over_dx, a.scene, {"NUMBA_CACHE_DIR": cache})["first_evaluation_s"]
+        print(f"  done: cold-cache compile {compile_s:.1f} s", file=sys.stderr)
     results = []
     for r, n in plan:
         results.append(case(r, n, steps, a.h_over_dx, a.scene))
         print(f"  done: {r} rank(s), {results[-1]['particles']} particles", file=sys.stderr)
     os.makedirs(os.path.dirname(a.json), exist_ok=True)
     with open(a.json, "w") as fh:
-        json.dump({"h_over_dx": a.h_over_dx, "cases": results}, fh, indent=1)
+        json.dump({"h_over_dx": a.h_over_dx, "scene": a.scene, "compile_s": compile_s, "cases": results},
+                  fh, indent=1)
+    png = plot(results, os.path.splitext(a.json)[0] + ".png")
     what = (f"full granular step, h/dx = {a.h_over_dx}" if a.scene == "granular"
             else "elastic bar, h/dx = 1.5")
     print(f"mpigran benchmark: {what}, 2-D, float64, "
@@ -68,12 +78,40 @@ def main():
     c = results[0]
     print(f"first evaluation (Numba cache load + first call) at {c['particles']} particles: "
           f"{c['first_evaluation_s']:.2f} s")
+    if compile_s is not None:
+        print(f"Numba compilation of the scene's kernels (cold cache, first evaluation at 10k): {compile_s:.1f} s")
     for c in results:
         if c["ranks"] > 1:
             print(f"halo at {c['particles']} particles, {c['ranks']} ranks: {c['halo_bytes_per_step'] / 1e3:.1f} kB/step, "
                   f"{100 * c['phase_s_per_step'].get('halo', 0) / c['step_median_s']:.1f} % of the step; "
                   f"one rebalance (RCB + migration) {1e3 * c['rebalance_s']:.1f} ms")
-    print(f"results: {a.json}; total {time.time() - t0:.0f} s")
+    print(f"results: {a.json}{'; plot: ' + png if png else ''}; total {time.time() - t0:.0f} s")
+
+
+def plot(results, path):
+    """particle-steps/s/core vs N (per rank count) and step time vs ranks; None without matplotlib."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for r in sorted({c["ranks"] for c in results}):
+        g = sorted((c for c in results if c["ranks"] == r), key=lambda c: c["particles"])
+        ax[0].semilogx([c["particles"] for c in g], [c["particle_steps_per_s_per_core"] / 1e6 for c in g],
+                       "o-", label=f"{r} rank(s)")
+    ax[0].set_xlabel("particles"); ax[0].set_ylabel("M particle-steps / s / core"); ax[0].legend()
+    ax[0].set_ylim(bottom=0)
+    for n in sorted({c["granular_target"] for c in results}):
+        g = sorted((c for c in results if c["granular_target"] == n), key=lambda c: c["ranks"])
+        if len(g) > 1:
+            ax[1].plot([c["ranks"] for c in g], [c["particles"] / c["step_median_s"] / 1e6 for c in g], "o-",
+                       label=f"{g[0]['particles']} particles")
+    ax[1].set_xlabel("ranks"); ax[1].set_ylabel("M particle-steps / s (all ranks)"); ax[1].legend()
+    ax[1].set_xticks([1, 2]); ax[1].set_ylim(bottom=0)
+    fig.tight_layout(); fig.savefig(path, dpi=110); plt.close(fig)
+    return path
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ the row count, so it can unpack without any header.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from mpi4py import MPI
 
@@ -20,8 +22,11 @@ def alltoall_counts(comm, send_counts):
 
 def row_nbytes(p, fields):
     """Bytes per particle row for ``fields`` of Particles ``p``."""
-    return sum(p.buffer(f).dtype.itemsize * int(np.prod(p.shape_of(f), dtype=np.int64))
-               for f in fields)
+    total = 0
+    for f in fields:
+        b = p.buffer(f)
+        total += b.itemsize * math.prod(b.shape[1:])
+    return total
 
 
 def grow(buf, nbytes):
