@@ -39,6 +39,8 @@ def main(argv=None):
     ap.add_argument("scenes", nargs="*", default=[])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--force", action="store_true", help="rerun cases whose results exist")
+    ap.add_argument("--report-only", action="store_true",
+                    help="run nothing: rebuild the report from the cases finished so far")
     ap.add_argument("--root", default=None, help="run folders (default runs/validation[-quick])")
     ap.add_argument("--docs", default=None, help="report folder (default docs/validation[/quick])")
     a = ap.parse_args(argv)
@@ -49,9 +51,10 @@ def main(argv=None):
     results = {}
     for sc in scenes:
         if sc == "stability":
-            stability.run_all(root, docs)
+            if not a.report_only:
+                stability.run_all(root, docs)
             continue
-        results[sc] = study(sc, a.quick, root, docs, force=a.force)
+        results[sc] = study(sc, a.quick, root, docs, force=a.force, report_only=a.report_only)
     if results:
         # one table over every scene studied so far (scenes may be run one at a time)
         from .study import load_scene
@@ -60,6 +63,7 @@ def main(argv=None):
                 results[sc] = load_scene(docs, sc)
         results = {sc: results[sc] for sc in CASES if sc in results}
         case_time = sum(r.get("wall_time_s") or 0.0 for recs, _ in results.values() for r in recs)
+        n_pending = sum(r["status"] == "not run" for recs, _ in results.values() for r in recs)
         path = os.path.join(docs, "README.md")
         with open(path, "w") as fh:
             fh.write("# mpigran validation summary\n\n" + summary_table(results) + "\n\n"
@@ -68,7 +72,9 @@ def main(argv=None):
                      f"the cases' run time adds up to {case_time:.0f} s on this machine (2 cores, 2 ranks; "
                      f"this invocation {time.time() - t0:.0f} s, finished cases are reused).\n"
                      "Per scene: `<scene>/README.md`, `data.csv`, `work_precision.png`; "
-                     "stiff/extreme cases: `stability.md`.\n")
+                     "stiff/extreme cases: `stability.md`.\n"
+                     + (f"\n**Incomplete**: {n_pending} cases not run yet (see the scene READMEs).\n"
+                        if n_pending else ""))
         with open(os.path.join(docs, "results.json"), "w") as fh:
             json.dump({k: v[1] for k, v in results.items()}, fh, indent=1, default=str)
     print(f"scripts/validate: done in {time.time() - t0:.0f} s; report in {docs}")

@@ -15,8 +15,11 @@ from . import cases as C
 TOP = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def run_case(scene, case, root, force=False):
-    """Run one case unless its results exist with the same settings; returns the record."""
+def run_case(scene, case, root, force=False, report_only=False):
+    """Run one case unless its results exist with the same settings; returns the record.
+
+    ``report_only``: never run; a case without results is recorded as "not run".
+    """
     out = os.path.join(root, scene, case["name"])
     spec_file = os.path.join(out, "case.json")
     summ = os.path.join(out, "summary.json")
@@ -24,6 +27,8 @@ def run_case(scene, case, root, force=False):
         with open(spec_file) as fh:
             if json.load(fh) == case:
                 return _record(scene, case, summ, resumed=True)
+    if report_only:
+        return {"case": case["name"], "knob": case["knob"], "value": case["value"], "status": "not run"}
     os.makedirs(out, exist_ok=True)
     cmd = mpirun_command(case["ranks"]) + [sys.executable, "-m", "mpigran", "run", case["job"], "--quiet",
                                     "--set", f"output.path={out}"]
@@ -152,7 +157,9 @@ def write_docs(scene, records, res, docs, quick):
         for knob in sorted({r["knob"] for r in ok}):
             g = [r for r in ok if r["knob"] == knob]
             ax[0].loglog([r["wall_time_s"] for r in g], [max(r["error"], 1e-16) for r in g], "o", label=knob)
-        ax[0].set_xlabel("wall time (s), 2 ranks"); ax[0].set_ylabel("error"); ax[0].legend(fontsize=7)
+        ax[0].set_xlabel("wall time (s), 2 ranks"); ax[0].set_ylabel("error")
+        if ok:
+            ax[0].legend(fontsize=7)
         ax[0].set_title("work-precision")
         g = sorted([r for r in ok if r["knob"] in ("dx", "dgamma")], key=lambda r: r["value"])
         if g:
@@ -195,22 +202,26 @@ def _readme(scene, records, res, quick):
     lines = [f"# Validation: {scene}", "", f"Metric: {METRIC_TEXT[scene]}", "",
              f"Mode: {'quick' if quick else 'full'}; reproduce with `scripts/validate {scene}"
              f"{' --quick' if quick else ''}` (2 ranks; finished cases are reused).", "",
-             "| case | varies | value | particles | steps | wall (s) | measured | reference | error |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| case | varies | value | status | particles | steps | wall (s) | measured | reference | error |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         f = lambda v: "" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
-        lines.append(f"| {r['case']} | {r['knob']} | {f(r['value'])} | {f(r.get('particles'))} | "
+        lines.append(f"| {r['case']} | {r['knob']} | {f(r['value'])} | {r['status']} | {f(r.get('particles'))} | "
                      f"{f(r.get('steps'))} | {f(r.get('wall_time_s'))} | {f(r.get('value_measured'))} | "
                      f"{f(r.get('reference'))} | {f(r.get('error'))} |")
+    pending = [r["case"] for r in records if r["status"] == "not run"]
+    if pending:
+        lines += ["", f"**Incomplete study**: {len(pending)} of {len(records)} cases not run yet "
+                      f"({', '.join(pending)}); `scripts/validate {scene}` runs them and keeps the rest."]
     lines += ["", "Results:", ""] + [f"- {k}: {v}" for k, v in res.items()] + ["",
               "![work-precision](work_precision.png)", ""]
     return "\n".join(lines)
 
 
-def study(scene, quick, root, docs, force=False, log=print):
+def study(scene, quick, root, docs, force=False, log=print, report_only=False):
     recs = []
     for case in C.CASES[scene](quick):
-        r = run_case(scene, case, root, force)
+        r = run_case(scene, case, root, force, report_only)
         log(f"  {scene}/{case['name']}: {r['status']} {r.get('message', '')} error={r.get('error')} "
             f"wall={r.get('wall_time_s', 0):.1f}s{' (reused)' if r.get('resumed') else ''}")
         recs.append(r)
