@@ -28,8 +28,13 @@ def summary_table(results):
             groups.setdefault(key, []).append(r)
         for key in groups:
             fin = min(groups[key], key=lambda r: r["value"])
-            ref = res.get("runout_richardson") if scene == "collapse" else fin.get("reference")
-            rows.append(f"| {scene} ({fin['case']}) | {METRIC[scene]} | {f(ref)} | {f(fin.get('value_measured'))} | "
+            metric = METRIC[scene]
+            ref = fin.get("reference")
+            if scene == "collapse":
+                ref = res.get("runout_reference", res.get("runout_richardson"))
+                if res.get("runout_richardson") is None:
+                    metric = "final run-out (m) vs the finest dx (no monotone sequence: no Richardson value)"
+            rows.append(f"| {scene} ({fin['case']}) | {metric} | {f(ref)} | {f(fin.get('value_measured'))} | "
                         f"{f(fin.get('error'))} | {f(fin['value'])} | {f(fin['wall_time_s'])} | {fin['ranks']} |")
     return "\n".join(rows)
 

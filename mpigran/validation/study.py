@@ -112,7 +112,11 @@ def analyse(scene, records):
         h = [r["value"] for r in dx]
         f = [r["value_measured"] for r in dx]
         f_inf, p = richardson(h, f)
-        res.update(runout_richardson=f_inf, runout_order=p)
+        # without a monotone sequence there is no Richardson value: errors are then
+        # relative to the finest run (reported as such)
+        res.update(runout_richardson=f_inf if p is not None else None, runout_order=p,
+                   runout_reference=f_inf,
+                   runout_reference_kind="Richardson" if p is not None else "finest dx (non-monotone)")
         for r in records:
             if r.get("value_measured") is not None:
                 r["error"] = abs(r["value_measured"] - f_inf) / f_inf
