@@ -29,7 +29,13 @@ def main():
     ap.add_argument("--h-over-dx", type=float, default=2.0)
     ap.add_argument("--scene", choices=("granular", "elastic"), default="granular",
                     help="granular: the full granular step (issue 9); elastic: the elastic bar (issue 3)")
+    ap.add_argument("--markdown", metavar="JSON", default=None,
+                    help="print the markdown table of a results file (docs/performance.md) and exit")
     a = ap.parse_args()
+    if a.markdown:
+        with open(a.markdown) as fh:
+            print(markdown(json.load(fh)))
+        return
     steps = 5
     if a.quick:
         plan = [(1, 10_000), (1, 20_000), (2, 20_000), (2, 40_000)]
@@ -86,6 +92,41 @@ def main():
                   f"{100 * c['phase_s_per_step'].get('halo', 0) / c['step_median_s']:.1f} % of the step; "
                   f"one rebalance (RCB + migration) {1e3 * c['rebalance_s']:.1f} ms")
     print(f"results: {a.json}{'; plot: ' + png if png else ''}; total {time.time() - t0:.0f} s")
+
+
+PHASES = ["neighbours", "rates", "constitutive", "walls", "renormalisation", "regularise", "halo",
+          "integrate+other"]
+
+
+def markdown(d):
+    """The docs/performance.md table of one results file (bench.json)."""
+    rows = ["| ranks | particles | pairs/particle | step (s) | M particle-steps/s/core | peak RSS B/particle | "
+            "snapshot share | " + " | ".join(PHASES) + " |",
+            "|" + "---|" * (7 + len(PHASES))]
+    for c in d["cases"]:
+        med = c["step_median_s"]
+        sh = " | ".join(f"{100 * c['phase_s_per_step'].get(k, 0.0) / med:.0f} %" for k in PHASES)
+        rows.append(f"| {c['ranks']} | {c['particles']} | {c['pairs_per_particle']:.1f} | {med:.4f} | "
+                    f"{c['particle_steps_per_s_per_core'] / 1e6:.3f} | {c['peak_rss_bytes_per_particle']:.0f} | "
+                    f"{100 * c['output_share_at_default_interval']:.2f} % | {sh} |")
+    by = {(c["ranks"], c["granular_target"]): c for c in d["cases"]}
+    lines = []
+    for n in sorted({c["granular_target"] for c in d["cases"]}):
+        if (1, n) in by and (2, n) in by:
+            eff = by[(1, n)]["step_median_s"] / (2 * by[(2, n)]["step_median_s"])
+            lines.append(f"- strong scaling 1 → 2 ranks at {by[(1, n)]['particles']}: {100 * eff:.1f} %")
+        if (1, n) in by and (2, 2 * n) in by:
+            eff = by[(1, n)]["step_median_s"] / by[(2, 2 * n)]["step_median_s"]
+            lines.append(f"- weak scaling 1 → 2 ranks ({by[(1, n)]['particles']} per rank): {100 * eff:.1f} %")
+    for c in d["cases"]:
+        if c["ranks"] > 1:
+            lines.append(f"- {c['ranks']} ranks, {c['particles']}: halo {c['halo_bytes_per_step'] / 1e3:.0f} kB/step, "
+                         f"one rebalance {1e3 * c['rebalance_s']:.0f} ms")
+    if d.get("compile_s") is not None:
+        lines.append(f"- Numba compilation (cold cache, all kernels of the scene): {d['compile_s']:.1f} s; "
+                     f"cache load + first evaluation at {d['cases'][0]['particles']}: "
+                     f"{d['cases'][0]['first_evaluation_s']:.2f} s")
+    return "\n".join(rows) + "\n\n" + "\n".join(lines)
 
 
 def plot(results, path):
