@@ -190,9 +190,10 @@ class PairFinder:
         lo, inv_cell, ncell = _grid(x, n_owned, radius)
         n_keys = 2 * int(np.prod(ncell))
         if self._key.shape[0] < n:
-            self._key = np.zeros(2 * n, dtype=np.int64)
-            self._sorted = np.zeros(2 * n, dtype=np.int64)
-            self._xs = np.zeros((2 * n, dim), dtype=np.float64)
+            cap = n + n // 4 + 16               # 1.25x: room to grow without doubling memory
+            self._key = np.zeros(cap, dtype=np.int64)
+            self._sorted = np.zeros(cap, dtype=np.int64)
+            self._xs = np.zeros((cap, dim), dtype=np.float64)
         if self._start.shape[0] < n_keys + 1:
             self._start = np.zeros(2 * n_keys + 1, dtype=np.int64)
         key, srt = self._key[:n], self._sorted[:n]

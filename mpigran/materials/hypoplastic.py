@@ -64,8 +64,11 @@ def _rate_given_ie(t33, l33, i_e, c1, c2, c3, c4, out33, d, w, ts):
     k_lin = c1 * tr_t
     k_t = c2 * tr_td / tr_t
     k_nl = norm_d * i_e / tr_t
+    # T, T*, D symmetric and W antisymmetric (exactly, as built above) make the
+    # rate symmetric term by term, so the lower triangle is the mirror of the upper
+    # bit for bit: compute 6 entries, not 9.
     for i in range(3):
-        for j in range(3):
+        for j in range(i, 3):
             tt = 0.0
             tst = 0.0
             wt = 0.0
@@ -73,8 +76,10 @@ def _rate_given_ie(t33, l33, i_e, c1, c2, c3, c4, out33, d, w, ts):
                 tt += t33[i, k] * t33[k, j]
                 tst += ts[i, k] * ts[k, j]
                 wt += w[i, k] * t33[k, j] - t33[i, k] * w[k, j]
-            out33[i, j] = (k_lin * d[i, j] + k_t * t33[i, j]
-                           + k_nl * (c3 * tt + c4 * tst) + wt)
+            r = (k_lin * d[i, j] + k_t * t33[i, j]
+                 + k_nl * (c3 * tt + c4 * tst) + wt)
+            out33[i, j] = r
+            out33[j, i] = r
 
 
 @njit(cache=True, fastmath=False)

@@ -62,7 +62,7 @@ class GranularStage:
         from .stage_kernels import viscous_part
         n = p.n_owned
         if getattr(self, "_sv_buf", None) is None or len(self._sv_buf) < n:
-            self._sv_buf = np.empty((2 * n + 16, 6))
+            self._sv_buf = np.empty((n + n // 4 + 16, 6))
         self.sigma_v = self._sv_buf[:n]
         viscous_part(p.owned("sigma"), p.owned("sigma_h"), self.sigma_v)
 

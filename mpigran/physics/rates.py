@@ -110,7 +110,7 @@ class RateEvaluator:
 
     def __call__(self, p, t):
         if self._vol.shape[0] < p.n_total:
-            self._vol = np.empty(2 * p.n_total)
+            self._vol = np.empty(p.n_total + p.n_total // 4 + 16)
         tm = self.timers
         t0 = time.perf_counter()
         sc = self.scene
