@@ -63,3 +63,13 @@ def dw_over_r_c6(r, h, dim):
     t2 = t * t
     t4 = t2 * t2
     return -5.5 * alpha_d(h, dim) / (h * h) * t4 * t2 * t * ((4.0 * q + 3.5) * q + 1.0)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def pair_r2(x, i, j):
+    """|x_i - x_j|^2 of rows i, j of x [row, dim] (m^2)."""
+    r2 = 0.0
+    for a in range(x.shape[1]):
+        d = x[i, a] - x[j, a]
+        r2 += d * d
+    return r2

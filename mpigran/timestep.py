@@ -38,8 +38,8 @@ def local_dt(p, scene, num, stage):
         cand["stress_ode"] = num["c_s"] / stiff if stiff > 0 else inf
         rule = min(cand, key=cand.get)
         return cand[rule], rule, {}
-    from .physics.stage_kernels import max_granular_norm
-    amax = float(max_granular_norm(p.owned("dv"), p.owned("kind")))
+    from .physics.stage_kernels import fastest_granular
+    amax = float(fastest_granular(p.owned("dv"), p.owned("kind"))[1])
     c_state = stage.wave_speed(p)
     c = num["c"]
     # SPEC 3.5: c must bound the real signal speed with margin (c >= 2 c_p).

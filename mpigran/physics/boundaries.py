@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernels import w_c6
+from ..kernels import pair_r2, w_c6
 from ..particles import GRANULAR, WALL
 
 # SPEC section 5 defaults (documented in docs/walls.md):
@@ -187,10 +187,7 @@ def wall_pairs(pi, pj, x, h, kind, out_i, out_j, out_w):
         if (ki == WALL and kj == GRANULAR) or (ki == GRANULAR and kj == WALL):
             i = pi[k]
             j = pj[k]
-            r2 = 0.0
-            for a in range(dim):
-                d = x[i, a] - x[j, a]
-                r2 += d * d
+            r2 = pair_r2(x, i, j)
             if r2 >= r2max:
                 continue
             out_i[n] = i

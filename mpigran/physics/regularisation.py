@@ -42,7 +42,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernels import w_c6
+from ..kernels import pair_r2, w_c6
 from ..particles import GRANULAR
 
 COND_MAX = 1.0e4      # default job threshold on cond_2(M_i)
@@ -212,16 +212,9 @@ def mls_apply(pi, pj, w, x, m, rho, kind, sigma_h, n_owned, w0, h, beta, ok, sig
 @njit(cache=True, fastmath=False)
 def hat_weights(x, pi, pj, h, wf):
     """Linear hat filter weight wf [pair] = max(0, 1 - r_ij/(2h)); W_f(0) = 1."""
-    dim = x.shape[1]
     inv_2h = 0.5 / h
     for k in range(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        r2 = 0.0
-        for a in range(dim):
-            d = x[i, a] - x[j, a]
-            r2 += d * d
-        wf[k] = max(0.0, 1.0 - math.sqrt(r2) * inv_2h)
+        wf[k] = max(0.0, 1.0 - math.sqrt(pair_r2(x, pi[k], pj[k])) * inv_2h)
 
 
 class MlsScratch:

@@ -47,22 +47,9 @@ def cap_density_and_total_stress(rho, rho_min, rho_max, sigma_h, sigma_v, kind, 
 
 
 @njit(cache=True, fastmath=False)
-def max_granular_norm(a, kind):
-    """max |a_i| over GRANULAR rows (0 if none): accelerations for the time step."""
-    m = 0.0
-    for p in range(a.shape[0]):
-        if kind[p] != GRANULAR:
-            continue
-        s = 0.0
-        for d in range(a.shape[1]):
-            s += a[p, d] * a[p, d]
-        m = max(m, s)
-    return math.sqrt(m)
-
-
-@njit(cache=True, fastmath=False)
 def fastest_granular(v, kind):
-    """(row, |v|) of the fastest GRANULAR row; row -1 if none."""
+    """(row, |v_i|) of the GRANULAR row with the largest |v_i| (any [n, dim] field: speeds,
+    accelerations); row -1 and 0.0 if there is none."""
     best = -1
     m = -1.0
     for p in range(v.shape[0]):
