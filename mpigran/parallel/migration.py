@@ -25,6 +25,8 @@ def migrate(ctx, domain, decomp, p):
         i = bad[0]
         raise ValueError(f"migrate: particle id {int(p.owned('id')[i])} at {x[i]} is in "
                          f"no rank box (non-finite position?); {len(bad)} such particles")
+    if ctx.size == 1:              # one owner: wrapping was all there is to do
+        return 0, 0, 0
     leaving = owner != ctx.rank
     rows = np.flatnonzero(leaving)
     order = np.argsort(owner[rows], kind="stable")      # by dest, then row

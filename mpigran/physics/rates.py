@@ -27,9 +27,10 @@ import time
 import numpy as np
 
 from ..neighbours import NeighbourGridError, PairFinder
-from ..particles import GRANULAR, WALL
+from ..particles import WALL
 from .pairs import finish_pass1, momentum, pair_kernel, pass1
 from .renormalisation import renormalise
+from .stage_kernels import add_gravity, freeze_wall_rates, reset_fixed_walls
 
 GHOST_FIELDS = ["x", "v", "rho", "m", "kind", "id"]
 
@@ -150,16 +151,14 @@ class RateEvaluator:
         self.material.update(p)
         kind = p.owned("kind")
         if self.walls is not None:
-            wall = kind == WALL               # walls keep their density; their stress is extrapolated
-            p.owned("drho")[wall] = 0.0
-            p.owned("dsigma_h")[wall] = 0.0
+            freeze_wall_rates(p.owned("drho"), p.owned("dsigma_h"), kind)
         t0 = tm.add("constitutive", t0)
         if not sc.momentum:
             return
         self.halo.refresh(p, ["sigma"])
         t0 = tm.add("halo", t0)
         if self.walls is not None:
-            g_minus_a = self.gravity - self.walls.motion.acceleration(p.owned("x"), t)
+            g_minus_a = self._g_minus_a(p, t)
             self._bnd.wall_stress(wi, wj, ww, p.kind, p.x, p.rho, p.sigma, n, g_minus_a)
             t0 = tm.add("walls", t0)
             self.halo.refresh(p, ["sigma"])
@@ -172,13 +171,25 @@ class RateEvaluator:
             wl = self.walls
             self._bnd.wall_repulsion(wi, wj, p.kind, p.x, wl.r0, wl.strength, wl.p1, wl.p2, n, dv)
             t0 = tm.add("walls", t0)
-        dv += self.gravity
-        dv[kind != GRANULAR] = 0.0      # walls / imposed particles do not accelerate
+        add_gravity(dv, self.gravity, kind)     # walls / imposed particles do not accelerate
         tm.add("rates", t0)
+
+    def _g_minus_a(self, p, t):
+        """g - a_wall(x) [n_owned, dim] for the hydrostatic wall-stress correction (SPEC 5)."""
+        motion = self.walls.motion
+        n = p.n_owned
+        if motion.kind != "fixed":
+            return self.gravity - motion.acceleration(p.owned("x"), t)
+        if getattr(self, "_g_tiled", None) is None or len(self._g_tiled) != n:
+            self._g_tiled = np.ascontiguousarray(np.broadcast_to(self.gravity, (n, self.dim)))
+        return self._g_tiled
 
     def place_walls(self, p, t):
         """Prescribed wall positions x_b(t) from x_ref (never incremental: no drift)."""
         if self.walls is None:
+            return
+        if self.walls.motion.kind == "fixed":
+            reset_fixed_walls(p.owned("x"), p.owned("x_ref"), p.owned("kind"))
             return
         wall = p.owned("kind") == WALL
         if wall.any():

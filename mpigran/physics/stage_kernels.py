@@ -88,3 +88,30 @@ def max_kinematic_viscosity(l, rho, k_v):
         _, j2 = _dev_rate(l[p], dstar)
         m = max(m, 2.0 * k_v * math.sqrt(j2) / rho[p])
     return m
+
+
+@njit(cache=True, fastmath=False)
+def freeze_wall_rates(drho, dsigma_h, kind):
+    """Walls keep their density and take their stress from the extrapolation (SPEC 5)."""
+    for p in range(kind.shape[0]):
+        if kind[p] == WALL:
+            drho[p] = 0.0
+            for k in range(6):
+                dsigma_h[p, k] = 0.0
+
+
+@njit(cache=True, fastmath=False)
+def add_gravity(dv, g, kind):
+    """dv += g for GRANULAR rows; walls / imposed rows do not accelerate (dv = 0)."""
+    for p in range(kind.shape[0]):
+        for a in range(dv.shape[1]):
+            dv[p, a] = dv[p, a] + g[a] if kind[p] == GRANULAR else 0.0
+
+
+@njit(cache=True, fastmath=False)
+def reset_fixed_walls(x, x_ref, kind):
+    """x = x_ref for WALL rows (fixed walls: the integrator moved them with v_b)."""
+    for p in range(kind.shape[0]):
+        if kind[p] == WALL:
+            for a in range(x.shape[1]):
+                x[p, a] = x_ref[p, a]
