@@ -30,7 +30,11 @@ def incline_cases(quick):
     out = []
     for th in ("27_5",) if quick else ("27_5", "30"):
         job = f"jobs/incline_{th}.toml"
-        base = [f"time.t_end={t_end}", "output.interval=0.1"] + (["numerics.chi=1.0"] if quick else [])
+        # chi and the MLS step interval pinned (not the job's defaults): at a fixed step
+        # interval a chi series also changes the filter's interval in time, which is what
+        # sets the incline's density (docs/numerics.md); the regularise series varies it.
+        base = [f"time.t_end={t_end}", "output.interval=0.1", "numerics.regularise_interval=100",
+                f"numerics.chi={1.0 if quick else 0.5}"]
         ns = (8, 10, 15) if quick else (10, 15, 30)      # H/8 is the coarsest: periodic length >= 4h
         for n in ns:
             out.append(_c(f"theta{th}_dx{n}", job, base + [f"scene.dx={H / n!r}"], "dx", H / n))
@@ -51,7 +55,8 @@ def incline_cases(quick):
                           base + [f"scene.dx={H / n_mid!r}", f"numerics.regularise_interval={reg}"],
                           "regularise", reg))
     if not quick:
-        out.append(_c("theta26_dx30", "jobs/incline_26.toml", [f"time.t_end={t_end}"], "dx", H / 30))
+        out.append(_c("theta26_dx30", "jobs/incline_26.toml", [f"time.t_end={t_end}", "numerics.regularise_interval=100",
+                                                               "numerics.chi=0.5"], "dx", H / 30))
     return out
 
 
