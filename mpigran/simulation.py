@@ -99,10 +99,9 @@ class Simulation:
     # -- time step --------------------------------------------------------------
     def _global_dt(self, extra_flags=()):
         """One reduction: min dt and max of the guard flags, consistent on all ranks."""
-        from .physics.stage_kernels import fastest_granular
         dt_loc, rule, info = local_dt(self.p, self.scene, self.num, self.stage)
         c_state = info.get("c_state", 0.0)
-        _, v_loc = fastest_granular(self.p.owned("v"), self.p.owned("kind"))
+        _, v_loc = self._fastest()
         vec = np.array([-dt_loc, c_state, v_loc, *extra_flags], dtype=np.float64)
         red = self.reducer.max(vec)
         dt = -red[0]
