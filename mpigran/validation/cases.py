@@ -86,9 +86,10 @@ def drum_cases(quick):
     dxs = (0.012, 0.008) if quick else (0.012, 0.008, 0.006, 0.004)
     t_end = 3.0 if quick else 6.0
     oms = ("1",) if quick else ("0_5", "1", "2")
+    # coarse resolutions of every omega first: the finest (the most expensive) run last
     return [_c(f"w{w}_dx{dx:g}", f"jobs/drum_w{w}.toml",
                [f"scene.dx={dx!r}", f"time.t_end={t_end}", "output.interval=0.1"], "dx", dx)
-            for w in oms for dx in dxs]
+            for dx in dxs for w in oms]
 
 
 CASES = {"incline": incline_cases, "element": element_cases, "collapse": collapse_cases, "drum": drum_cases}
