@@ -16,26 +16,37 @@ METRIC = {"incline": "surface speed (m/s); error: L2 of v_x(z) vs the model-cons
 
 
 def summary_table(results):
-    """One row per scene variant (incline angle, drum omega): its finest completed resolution."""
+    """One row per scene variant (incline angle, drum omega) at its finest completed resolution,
+    then that run's secondary metrics that have a reference (or are times)."""
     rows = ["| scene | metric | reference | mpigran | error | dx / resolution | wall (s) | ranks |",
             "|---|---|---|---|---|---|---|---|"]
     f = lambda v: "" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
     for scene, (recs, res) in results.items():
-        ok = [r for r in recs if r["status"] == "completed" and r["knob"] in ("dx", "dgamma")]
+        ok = [r for r in recs if r["status"] == "completed" and r["knob"] in ("dx", "dgamma", "reference row")]
         groups = {}
         for r in ok:
-            key = r["case"].split("_dx")[0] if "_dx" in r["case"] and not r["case"].startswith("dx") else scene
+            if r["knob"] == "reference row":
+                key = r["case"]
+            elif "_dx" in r["case"] and not r["case"].startswith("dx"):
+                key = r["case"].split("_dx")[0]
+            else:
+                key = scene
             groups.setdefault(key, []).append(r)
         for key in groups:
-            fin = min(groups[key], key=lambda r: r["value"])
+            fin = min(groups[key], key=lambda r: r["value"] if isinstance(r["value"], float) else 0.0)
             metric = METRIC[scene]
             ref = fin.get("reference")
             if scene == "collapse":
                 ref = res.get("runout_reference", res.get("runout_richardson"))
                 if res.get("runout_richardson") is None:
                     metric = "final run-out (m) vs the finest dx (no monotone sequence: no Richardson value)"
+            tail = f" | {f(fin['value'])} | {f(fin['wall_time_s'])} | {fin['ranks']} |"
             rows.append(f"| {scene} ({fin['case']}) | {metric} | {f(ref)} | {f(fin.get('value_measured'))} | "
-                        f"{f(fin.get('error'))} | {f(fin['value'])} | {f(fin['wall_time_s'])} | {fin['ranks']} |")
+                        f"{f(fin.get('error'))}" + tail)
+            no_primary = fin.get("error") is None or fin["error"] != fin["error"]     # e.g. 26 deg: no flow
+            for lab, (v, r_, err) in fin.get("extras", {}).items():
+                if r_ is not None or "time" in lab or (no_primary and scene != "collapse"):
+                    rows.append(f"| {scene} ({fin['case']}) | {lab} | {f(r_)} | {f(v)} | {f(err)}" + tail)
     return "\n".join(rows)
 
 

@@ -9,8 +9,10 @@ from __future__ import annotations
 import math
 
 # Reference values (SPEC 6, REFERENCE.md, paper tables).
-REF_SHEAR = {"sigma_xz": 3354.0, "p": 6410.0}            # e0 = 0.890, gamma = 0.3 (REFERENCE.md, Pa)
-REF_PEAK = 14161.0                                       # Pa
+# REFERENCE.md rows, Pa: simple shear at gamma = 0.3 (and the peak), the annular cell at t = 0.5 s
+REFERENCE_MD = {"simple_shear_e0890": {"peak sigma_xz": 14161.0, "sigma_xz": 3354.0, "p": 6410.0},
+                "simple_shear_e0800": {"sigma_xz": 30623.0, "p": 58128.0},
+                "annular_C0524": {"sigma_h_xz": 36.780, "sigma_h_zz": -83.724}}
 DRUM_PAPER = {0.5: (0.046, 21.48), 1.0: (0.054, 22.43), 2.0: (0.065, 24.81)}
 
 
@@ -61,6 +63,8 @@ def incline_cases(quick):
 
 
 def element_cases(quick):
+    """e0 = 0.890 (peak, then softening) over the strain increment, Heun; in the full study
+    also the hardening e0 = 0.800 and the annular cell's residual (REFERENCE.md's rows)."""
     out = []
     for dg in ((4e-4, 2e-4, 1e-4) if quick else (8e-4, 4e-4, 2e-4, 1e-4, 5e-5)):
         out.append(_c(f"e0890_dgamma{dg:g}", "jobs/simple_shear_e0890.toml",
@@ -68,6 +72,11 @@ def element_cases(quick):
     out.append(_c("e0890_kdk", "jobs/simple_shear_e0890.toml",
                   ["numerics.dgamma_max=2e-4", "numerics.integrator=kick_drift_kick"],
                   "integrator", "kick_drift_kick"))
+    if not quick:
+        out.append(_c("e0800_dgamma0.0001", "jobs/simple_shear_e0800.toml", ["numerics.dgamma_max=1e-4"],
+                      "reference row", "e0 0.800"))
+        out.append(_c("annular_C0524", "jobs/annular_C0524.toml", ["time.t_end=0.5"],
+                      "reference row", "annular e0 0.908"))
     return out
 
 
@@ -113,3 +122,73 @@ def metric(scene, summary):
         pd, pa = DRUM_PAPER.get(om, (math.nan, math.nan))
         return abs(m.get("flowing_depth_m", math.nan) / pd - 1), m.get("flowing_depth_m"), pd, "m"
     raise KeyError(scene)
+
+
+def _rel(v, ref):
+    return None if v is None or not ref else abs(v - ref) / abs(ref)
+
+
+def extras(scene, case, summary, run_dir, job):
+    """Secondary metrics of one run: {label: (value, reference or None, relative error or None)}.
+
+    incline: the paper's tan 25 deg target, the stress profiles against the layer's
+    equilibrium (SPEC 6.3: sigma_zz = -rho g cos(theta) (H - z), sigma_xz = rho g sin(theta) (H - z)),
+    time to steady state; collapse: height at the wall (its Richardson value is filled in by
+    the study), time to rest; drum: the surface inclination against Table 5, first avalanche;
+    element: REFERENCE.md's peak and state at gamma = 0.3 / the annular residual.
+    """
+    m = summary.get("measured", {})
+    out = {}
+    if scene == "incline":
+        out["surface speed vs tan 25 deg (paper); error: L2"] = (
+            m.get("surface_speed_sph"), m.get("surface_speed_paper"), m.get("L2_error_paper"))
+        sig = _incline_stress_errors(summary, run_dir, job["scene"])
+        if sig:
+            out["sigma_zz(z) vs rho g cos(theta) (H - z); error: L2 / base"] = sig["zz"]
+            out["sigma_xz(z) vs rho g sin(theta) (H - z); error: L2 / base"] = sig["xz"]
+        out["time to steady state (s)"] = (m.get("t_steady_s") if m.get("steady_reached") else None, None, None)
+        out["layer mean speed at t_end (m/s)"] = (m.get("mean_speed_final"), None, None)
+        out["settled height (m)"] = (m.get("settled_height_m"), None, None)
+        out["mean density (kg/m^3)"] = (m.get("mean_density"), None, None)
+    elif scene == "collapse":
+        out["height at the wall (m)"] = (m.get("height_at_wall_final_m"), None, None)
+        out["time to rest (s)"] = (m.get("t_rest_s"), None, None)
+    elif scene == "drum":
+        pa = m.get("paper_inclination_deg")
+        out["surface inclination (deg) vs Table 5"] = (m.get("inclination_deg"), pa, _rel(m.get("inclination_deg"), pa))
+        out["first avalanche (s)"] = (m.get("first_avalanche_t_s"), None, None)
+        out["flowing depth scatter (m)"] = (m.get("flowing_depth_std"), None, None)
+    elif scene == "element":
+        ref = REFERENCE_MD.get(case["job"].rsplit("/", 1)[-1].removesuffix(".toml"))
+        fin = m.get("sph_final", {})
+        vals = {"peak sigma_xz": m.get("sph_peak_sigma_xz"), "sigma_xz": fin.get("sigma_xz"),
+                "p": m.get("sph_final_p")}
+        hold = m.get("sph_at_t_hold", {})
+        vals.update({"sigma_h_xz": hold.get("sigma_h_xz"), "sigma_h_zz": hold.get("sigma_h_zz")})
+        for k, r in (ref or {}).items():
+            out[f"{k} (Pa) vs REFERENCE.md"] = (vals[k], r, _rel(vals[k], r))
+    return out
+
+
+def _incline_stress_errors(summary, run_dir, sc):
+    """L2 of the time-averaged sigma_zz(z), sigma_xz(z) against the layer's equilibrium, from the
+    run's profile.csv, normalised by the base value rho g H cos / sin(theta)."""
+    import csv
+    import os
+    m = summary.get("measured", {})
+    path = os.path.join(run_dir, "profile.csv")
+    if not os.path.exists(path) or "settled_height_m" not in m:
+        return None
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    z = [float(r["z"]) for r in rows]
+    H, rho = m["settled_height_m"], m["mean_density"]
+    th, g = math.radians(sc["theta_deg"]), sc["g"]
+    out = {}
+    for comp, trig, sign in (("zz", math.cos(th), -1.0), ("xz", math.sin(th), 1.0)):
+        base = rho * g * H * trig
+        s = [float(r[f"sigma_{comp}"]) for r in rows]
+        ex = [sign * rho * g * trig * (H - zi) for zi in z]
+        l2 = math.sqrt(sum((a - b) ** 2 for a, b in zip(s, ex)) / len(s)) / base
+        out[comp] = (s[0], ex[0], l2)            # value: the lowest layer's sigma, reference its equilibrium
+    return out

@@ -12,6 +12,7 @@ import numpy as np
 from ..launch import mpirun_command
 from . import cases as C
 
+PAPER_CHI = 0.05                      # the paper's Courant factor
 TOP = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -56,6 +57,13 @@ def _record(scene, case, summ, resumed=False):
         rec.update(error=None, value_measured=None, reference=None, unit="", message=f"no metric: {exc}")
     rec["measured"] = s.get("measured", {})
     rec["chi"] = case_chi(case)
+    try:
+        from ..jobfile.load import load_job
+        job = load_job(os.path.join(TOP, case["job"]), case["sets"])
+        rec["extras"] = C.extras(scene, case, s, os.path.dirname(summ), job)
+    except (KeyError, TypeError, ValueError) as exc:
+        rec["extras"] = {}
+        rec["message"] = f"no secondary metrics: {exc}"
     return rec
 
 
@@ -123,11 +131,19 @@ def analyse(scene, records):
         fin = sorted(dx, key=lambda r: r["value"])
         if len(fin) >= 2:
             res["runout_change_two_finest"] = abs(fin[0]["value_measured"] - fin[1]["value_measured"]) / fin[0]["value_measured"]
+        # the height at the wall: the same extrapolation, filled into each run's secondary metric
+        lab = "height at the wall (m)"
+        hw = [r["extras"][lab][0] for r in dx]
+        hw_inf, p_h = richardson(h, hw)
+        res.update(height_richardson=hw_inf if p_h is not None else None, height_order=p_h, height_reference=hw_inf,
+                   height_reference_kind="Richardson" if p_h is not None else "finest dx (non-monotone)")
+        for r in records:
+            v = r.get("extras", {}).get(lab, (None,))[0]
+            if v is not None:
+                r["extras"][lab] = (v, hw_inf, abs(v - hw_inf) / hw_inf)
     groups = {}
     for r in dx:
-        # one convergence series per (scene variant): "theta27_5_dx15" -> "theta27_5", "dx0.01" -> scene
-        key = r["case"].split("_dx")[0] if "_dx" in r["case"] else scene
-        groups.setdefault(key, []).append(r)
+        groups.setdefault(_series_key(scene, r["case"]), []).append(r)   # one series per scene variant
     for key, g in groups.items():
         g = sorted(g, key=lambda r: -r["value"])
         errs = [r["error"] for r in g]
@@ -144,6 +160,12 @@ def analyse(scene, records):
             continue
         best = min(g, key=lambda r: r["error"] * r["wall_time_s"])
         res[f"{key}_best_chi_accuracy_per_second"] = best.get("chi")
+        # "as accurate as the paper's chi = 0.05": each chi's result against that run's
+        paper = [r for r in g if r.get("chi") == PAPER_CHI]
+        if paper and paper[0].get("value_measured"):
+            v0 = paper[0]["value_measured"]
+            res[f"{key}_change_vs_chi{PAPER_CHI}"] = {
+                str(r.get("chi")): abs(r["value_measured"] - v0) / abs(v0) for r in sorted(g, key=lambda r: r["chi"])}
     return res
 
 
@@ -156,27 +178,54 @@ def write_docs(scene, records, res, docs, quick):
     write_csv(os.path.join(d, "data.csv"), cols, [[r.get(c) for c in cols] for r in records])
     plt = pyplot()
     if plt is not None:
-        ok = [r for r in records if r.get("error") is not None and r["status"] == "completed"]
-        fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-        for knob in sorted({r["knob"] for r in ok}):
-            g = [r for r in ok if r["knob"] == knob]
-            ax[0].loglog([r["wall_time_s"] for r in g], [max(r["error"], 1e-16) for r in g], "o", label=knob)
-        ax[0].set_xlabel("wall time (s), 2 ranks"); ax[0].set_ylabel("error")
-        if ok:
-            ax[0].legend(fontsize=7)
-        ax[0].set_title("work-precision")
-        g = sorted([r for r in ok if r["knob"] in ("dx", "dgamma")], key=lambda r: r["value"])
-        if g:
-            ax[1].loglog([r["value"] for r in g], [max(r["error"], 1e-16) for r in g], "o-")
-            ax[1].set_xlabel(g[0]["knob"] + (" (m)" if g[0]["knob"] == "dx" else "")); ax[1].set_ylabel("error")
-            ords = {k: v for k, v in res.items() if k.endswith("observed_order") and v is not None}
-            ax[1].set_title("observed order: " + ", ".join(f"{k.split('_')[0]} {v:.2f}" for k, v in ords.items()),
-                            fontsize=8)
-        fig.tight_layout(); fig.savefig(os.path.join(d, "work_precision.png"), dpi=110); plt.close(fig)
+        _plot(plt, scene, records, res, os.path.join(d, "work_precision.png"))
     with open(os.path.join(d, "README.md"), "w") as fh:
         fh.write(_readme(scene, records, res, quick))
     with open(os.path.join(d, "records.json"), "w") as fh:   # the summary merges scenes from these
         json.dump({"records": records, "results": res}, fh, indent=1, default=str)
+
+
+def _series_key(scene, case):
+    """The convergence series a case belongs to: "theta27_5_dx15" -> "theta27_5", "dx0.01" -> scene."""
+    return case.split("_dx")[0] if "_dx" in case else scene
+
+
+def _plot(plt, scene, records, res, path):
+    """Left: error against wall time, one marker per varied knob (work-precision). Right: error
+    against the resolution per series, with the least-squares power law (the observed order)."""
+    ok = [r for r in records if r.get("error") is not None and r["status"] == "completed"
+          and r["error"] == r["error"]]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for knob, mk in zip(sorted({r["knob"] for r in ok}), "osD^v<>"):
+        g = [r for r in ok if r["knob"] == knob]
+        ax[0].loglog([r["wall_time_s"] for r in g], [max(r["error"], 1e-16) for r in g], mk, label=knob)
+        for r in g:
+            ax[0].annotate(r["case"], (r["wall_time_s"], max(r["error"], 1e-16)), fontsize=5,
+                           xytext=(2, 2), textcoords="offset points")
+    ax[0].set_xlabel("wall time (s), 2 ranks"); ax[0].set_ylabel("error")
+    if ok:
+        ax[0].legend(fontsize=7)
+    ax[0].set_title("work-precision")
+    series = {}
+    for r in ok:
+        if r["knob"] in ("dx", "dgamma"):
+            series.setdefault(_series_key(scene, r["case"]), []).append(r)
+    for key, g in sorted(series.items()):
+        g = sorted(g, key=lambda r: r["value"])
+        h = np.array([r["value"] for r in g]); e = np.array([max(r["error"], 1e-16) for r in g])
+        line, = ax[1].loglog(h, e, "o-", label=key)
+        o = res.get(f"{key}_observed_order")
+        pos = e > 1e-15
+        if o is not None and pos.sum() >= 2:
+            c = np.polyfit(np.log(h[pos]), np.log(e[pos]), 1)
+            hh = np.geomspace(h[pos].min(), h[pos].max(), 20)
+            ax[1].loglog(hh, np.exp(np.polyval(c, np.log(hh))), "--", color=line.get_color(), lw=0.8,
+                         label=f"{key}: order {o:.2f}")
+    if series:
+        knob = next(iter(series.values()))[0]["knob"]
+        ax[1].set_xlabel(knob + (" (m)" if knob == "dx" else "")); ax[1].set_ylabel("error")
+        ax[1].legend(fontsize=7); ax[1].set_title("convergence (fitted order: dashed)")
+    fig.tight_layout(); fig.savefig(path, dpi=110); plt.close(fig)
 
 
 def load_scene(docs, scene):
@@ -202,22 +251,97 @@ METRIC_TEXT = {
 }
 
 
+SETUP_TEXT = {
+    "incline": "Steady flow down a rough incline (paper 5.1, SPEC 6.3): a periodic H x H layer, H = 0.03 m, "
+               "Table 4 sand (e0 = 0.8966), 4 layers of fixed boundary particles, from rest for 3 s; the "
+               "profiles are averaged over the last 5 snapshots (0.5 s). Jobs `jobs/incline_27_5.toml`, "
+               "`jobs/incline_30.toml`, `jobs/incline_26.toml` with the cases' `--set` overrides; the cases pin "
+               "chi and the MLS filter interval (100 steps) so that the dx series runs at one filter period "
+               "(docs/numerics.md).",
+    "element": "Undrained simple shear of a periodic block (paper 4.1, SPEC 6.1), imposed velocity gradient "
+               "(no momentum solve), Table 1 sand at p0 = 100 kPa, L_xz = 0.01 1/s to gamma = 0.3; the full "
+               "study adds the hardening e0 = 0.800 and the annular shear cell (Table 2, e0 = 0.908, "
+               "j = 10 1/s, to t = 0.5 s), i.e. the rows of ../shared/REFERENCE.md.",
+    "collapse": "Collapse of a granular column (paper 5.2, SPEC 6.4): a 0.2 m x 0.1 m pile against the left "
+                "wall on a rough floor, collapse set (e0 = 0.870), settled for 0.1 s under a retaining wall "
+                "that is then removed, run to 1 s (`jobs/collapse_coarse.toml`). Run-out: the toe's outer edge; "
+                "height: the pile's top within 2 dx of the left wall.",
+    "drum": "Rotating drum (paper 5.3, SPEC 6.5): R = 0.144 m, half filled, Table 4 sand, settled for 0.1 s "
+            "then rotated at omega = 0.5, 1, 2 rad/s for 6 s (`jobs/drum_w*.toml`). Depth and inclination "
+            "are means over the snapshots from 1 s after the first avalanche (the steady avalanching regime).",
+}
+
+
+def _fmt(v, digits=4):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return "nan" if v != v else f"{v:.{digits}g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x, digits) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_fmt(x, digits)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
+def _result_lines(scene, records, res):
+    """The study's findings in words: per series the errors coarse to fine and the fitted order,
+    the extrapolated values, the chi comparisons."""
+    out = []
+    for k, v in res.items():
+        if k.endswith("_errors_coarse_to_fine"):
+            key = k.removesuffix("_errors_coarse_to_fine")
+            o = res.get(f"{key}_observed_order")
+            out.append(f"- {key}: error coarse to fine " + " / ".join(_fmt(e) for e in v)
+                       + (f", observed order {o:.2f} (fitted, not asserted)" if o is not None else ""))
+        elif k.endswith("_best_chi_accuracy_per_second"):
+            out.append(f"- {k.removesuffix('_best_chi_accuracy_per_second')}: best accuracy per second "
+                       f"(smallest error x wall time among its chi values) at chi = {_fmt(v)}")
+        elif k.endswith(f"_change_vs_chi{PAPER_CHI}"):
+            out.append(f"- {k.split('_change')[0]}: change of the measured value against chi = {PAPER_CHI}: "
+                       + ", ".join(f"chi {c}: {100 * d:.2f} %" for c, d in v.items()))
+    if scene == "collapse" and "runout_reference" in res:
+        out.append(f"- run-out: reference {_fmt(res['runout_reference'])} m ({res['runout_reference_kind']}"
+                   + (f", order {res['runout_order']:.2f}" if res.get("runout_order") else "") + "); change "
+                   f"between the two finest dx {100 * res.get('runout_change_two_finest', math.nan):.2f} %")
+        out.append(f"- height at the wall: reference {_fmt(res.get('height_reference'))} m "
+                   f"({res.get('height_reference_kind')}" + (f", order {res['height_order']:.2f}"
+                                                             if res.get("height_order") else "") + ")")
+    return out or ["- (no completed series)"]
+
+
 def _readme(scene, records, res, quick):
-    lines = [f"# Validation: {scene}", "", f"Metric: {METRIC_TEXT[scene]}", "",
+    lines = [f"# Validation: {scene}", "", f"Setup: {SETUP_TEXT[scene]}", "",
+             f"Metric: {METRIC_TEXT[scene]}", "",
              f"Mode: {'quick' if quick else 'full'}; reproduce with `scripts/validate {scene}"
-             f"{' --quick' if quick else ''}` (2 ranks; finished cases are reused).", "",
+             f"{' --quick' if quick else ''}` (2 ranks; finished cases are reused; "
+             f"`--report-only` rebuilds this page from the finished runs). The cases' wall time adds up to "
+             f"{sum(r.get('wall_time_s') or 0.0 for r in records):.0f} s on this machine (2 cores).", "",
              "| case | varies | value | status | particles | steps | wall (s) | measured | reference | error |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
-        f = lambda v: "" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
-        lines.append(f"| {r['case']} | {r['knob']} | {f(r['value'])} | {r['status']} | {f(r.get('particles'))} | "
-                     f"{f(r.get('steps'))} | {f(r.get('wall_time_s'))} | {f(r.get('value_measured'))} | "
-                     f"{f(r.get('reference'))} | {f(r.get('error'))} |")
+        lines.append(f"| {r['case']} | {r['knob']} | {_fmt(r['value'])} | {r['status']} | {_fmt(r.get('particles'))} | "
+                     f"{_fmt(r.get('steps'))} | {_fmt(r.get('wall_time_s'))} | {_fmt(r.get('value_measured'), 6)} | "
+                     f"{_fmt(r.get('reference'), 6)} | {_fmt(r.get('error'))} |")
     pending = [r["case"] for r in records if r["status"] == "not run"]
     if pending:
         lines += ["", f"**Incomplete study**: {len(pending)} of {len(records)} cases not run yet "
                       f"({', '.join(pending)}); `scripts/validate {scene}` runs them and keeps the rest."]
-    lines += ["", "Results:", ""] + [f"- {k}: {v}" for k, v in res.items()] + ["",
+    labels = list(dict.fromkeys(k for r in records for k in r.get("extras", {})))
+    if labels:
+        lines += ["", "Secondary metrics, per cell: value / reference (relative error):", "",
+                  "| case | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+        for r in records:
+            if not r.get("extras"):
+                continue
+            cells = []
+            for lab in labels:
+                v, ref, err = (list(r["extras"].get(lab, (None, None, None))) + [None] * 3)[:3]
+                cells.append(_fmt(v, 6) + (f" / {_fmt(ref, 6)}" if ref is not None else "")
+                             + (f" ({100 * err:.2f} %)" if err is not None else ""))
+            lines.append(f"| {r['case']} | " + " | ".join(cells) + " |")
+    lines += ["", "Result:", ""] + _result_lines(scene, records, res)
+    lines += ["", "All results (results.json):", ""] + [f"- {k}: {_fmt(v)}" for k, v in res.items()] + ["",
               "![work-precision](work_precision.png)", ""]
     return "\n".join(lines)
 
