@@ -49,6 +49,13 @@ def incline_cases(quick):
         for n, chi in chis:
             out.append(_c(f"theta{th}_dx{n}_chi{chi}", job,
                           base + [f"scene.dx={H / n!r}", f"numerics.chi={chi}"], "chi", chi))
+        if not quick:
+            # chi at a fixed MLS filter period (chi x interval = 50, i.e. ~50 h/c): isolates the
+            # time step from the filter period, which a fixed step interval changes with chi
+            for chi, reg in ((0.05, 1000), (0.2, 250), (1.0, 50)):
+                out.append(_c(f"theta{th}_dx15_chi{chi}_reg{reg}", job,
+                              base + [f"scene.dx={H / 15!r}", f"numerics.chi={chi}",
+                                      f"numerics.regularise_interval={reg}"], "chi", chi))
         out.append(_c(f"theta{th}_dx{n_mid}_kdk", job,
                       base + [f"scene.dx={H / n_mid!r}", "numerics.integrator=kick_drift_kick"],
                       "integrator", "kick_drift_kick"))

@@ -57,6 +57,7 @@ def _record(scene, case, summ, resumed=False):
         rec.update(error=None, value_measured=None, reference=None, unit="", message=f"no metric: {exc}")
     rec["measured"] = s.get("measured", {})
     rec["chi"] = case_chi(case)
+    rec["regularise_interval"] = int(case_numerics(case, "regularise_interval", 100))
     try:
         from ..jobfile.load import load_job
         job = load_job(os.path.join(TOP, case["job"]), case["sets"])
@@ -67,14 +68,19 @@ def _record(scene, case, summ, resumed=False):
     return rec
 
 
-def case_chi(case):
-    """The Courant factor a case runs with: its --set, else the job file's numerics.chi."""
-    sets = [s for s in case["sets"] if s.startswith("numerics.chi=")]
+def case_numerics(case, key, default):
+    """A [numerics] value a case runs with: its --set, else the job file's, else the default."""
+    sets = [s for s in case["sets"] if s.startswith(f"numerics.{key}=")]
     if sets:
         return float(sets[-1].split("=", 1)[1])         # the last --set wins
     import tomllib
     with open(os.path.join(TOP, case["job"]), "rb") as fh:
-        return float(tomllib.load(fh).get("numerics", {}).get("chi", 0.2))
+        return float(tomllib.load(fh).get("numerics", {}).get(key, default))
+
+
+def case_chi(case):
+    """The Courant factor a case runs with."""
+    return case_numerics(case, "chi", 0.2)
 
 
 def observed_order(h, err):
@@ -150,22 +156,31 @@ def analyse(scene, records):
         res[f"{key}_errors_coarse_to_fine"] = errs
         res[f"{key}_observed_order"] = observed_order([r["value"] for r in g], errs)
     # best accuracy per second (smallest error x wall time) among the runs of one resolution
-    # that differ only in chi: "theta27_5_dx30_chi0.3" and the dx series' "theta27_5_dx30"
-    by_res = {}
+    # that differ only in chi, grouped two ways: at a fixed MLS step interval (the filter's
+    # period in time then scales with chi) and at a fixed period chi x interval (~ h/c units:
+    # the time step alone varies), e.g. "theta27_5_dx15 interval 100" / "... period 50"
+    groups = {}
     for r in records:
         if r["knob"] in ("chi", "dx") and r["status"] == "completed" and r.get("error") is not None:
-            by_res.setdefault(r["case"].split("_chi")[0], []).append(r)
-    for key, g in sorted(by_res.items()):
-        if len({r.get("chi") for r in g}) < 2:
+            prefix = r["case"].split("_chi")[0]
+            reg = r.get("regularise_interval", 100)
+            groups.setdefault(f"{prefix} interval {reg}", []).append(r)
+            groups.setdefault(f"{prefix} period {r['chi'] * reg:g}", []).append(r)
+    seen = set()
+    for key, g in sorted(groups.items()):
+        members = frozenset(r["case"] for r in g)
+        if len({r.get("chi") for r in g}) < 2 or members in seen:
             continue
+        seen.add(members)
         best = min(g, key=lambda r: r["error"] * r["wall_time_s"])
-        res[f"{key}_best_chi_accuracy_per_second"] = best.get("chi")
-        # "as accurate as the paper's chi = 0.05": each chi's result against that run's
+        res[f"{key}: best_chi_accuracy_per_second"] = best.get("chi")
+        # "as accurate as the paper's chi = 0.05": each chi's error and its change against that run's
+        res[f"{key}: error_by_chi"] = {str(r["chi"]): r["error"] for r in sorted(g, key=lambda r: r["chi"])}
         paper = [r for r in g if r.get("chi") == PAPER_CHI]
         if paper and paper[0].get("value_measured"):
             v0 = paper[0]["value_measured"]
-            res[f"{key}_change_vs_chi{PAPER_CHI}"] = {
-                str(r.get("chi")): abs(r["value_measured"] - v0) / abs(v0) for r in sorted(g, key=lambda r: r["chi"])}
+            res[f"{key}: change_vs_chi{PAPER_CHI}"] = {
+                str(r["chi"]): abs(r["value_measured"] - v0) / abs(v0) for r in sorted(g, key=lambda r: r["chi"])}
     return res
 
 
@@ -294,11 +309,13 @@ def _result_lines(scene, records, res):
             o = res.get(f"{key}_observed_order")
             out.append(f"- {key}: error coarse to fine " + " / ".join(_fmt(e) for e in v)
                        + (f", observed order {o:.2f} (fitted, not asserted)" if o is not None else ""))
-        elif k.endswith("_best_chi_accuracy_per_second"):
-            out.append(f"- {k.removesuffix('_best_chi_accuracy_per_second')}: best accuracy per second "
-                       f"(smallest error x wall time among its chi values) at chi = {_fmt(v)}")
-        elif k.endswith(f"_change_vs_chi{PAPER_CHI}"):
-            out.append(f"- {k.split('_change')[0]}: change of the measured value against chi = {PAPER_CHI}: "
+        elif k.endswith(": best_chi_accuracy_per_second"):
+            key = k.split(": ")[0]
+            errs = res.get(f"{key}: error_by_chi", {})
+            out.append(f"- {key}: error by chi " + ", ".join(f"{c}: {_fmt(e)}" for c, e in errs.items())
+                       + f"; best accuracy per second (smallest error x wall time) at chi = {_fmt(v)}")
+        elif k.endswith(f": change_vs_chi{PAPER_CHI}"):
+            out.append(f"- {k.split(': ')[0]}: change of the measured value against chi = {PAPER_CHI}: "
                        + ", ".join(f"chi {c}: {100 * d:.2f} %" for c, d in v.items()))
     if scene == "collapse" and "runout_reference" in res:
         out.append(f"- run-out: reference {_fmt(res['runout_reference'])} m ({res['runout_reference_kind']}"

@@ -56,7 +56,7 @@ def test_collapse_height_extrapolated_and_chi_compared_with_the_paper():
     assert res["runout_richardson"] == pytest.approx(0.30)
     assert res["height_richardson"] == pytest.approx(0.09)
     assert recs[-2]["extras"]["height at the wall (m)"][2] == pytest.approx(0.001 / 0.09)
-    change = res["dx0.008_change_vs_chi0.05"]
+    change = res["dx0.008 interval 100: change_vs_chi0.05"]
     assert change["0.05"] == 0.0 and change["1.0"] == pytest.approx(0.0, abs=1e-12)   # 0.316 both
 
 
