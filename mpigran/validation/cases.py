@@ -92,9 +92,16 @@ def collapse_cases(quick):
     t_end = 0.6 if quick else 1.0
     out = [_c(f"dx{dx:g}", "jobs/collapse_coarse.toml", [f"scene.dx={dx!r}", f"time.t_end={t_end}",
                                                           "output.interval=0.05"], "dx", dx) for dx in dxs]
-    for chi in ((0.5,) if quick else (0.05, 0.25, 0.5)):
-        out.append(_c(f"dx0.01_chi{chi}", "jobs/collapse_coarse.toml",
-                      ["scene.dx=0.01", f"time.t_end={t_end}", f"numerics.chi={chi}"], "chi", chi))
+    if quick:
+        out.append(_c("dx0.01_chi0.5", "jobs/collapse_coarse.toml",
+                      ["scene.dx=0.01", f"time.t_end={t_end}", "numerics.chi=0.5"], "chi", 0.5))
+        return out
+    # chi at the job's MLS filter period (chi x interval = 1 x 100): the time step alone varies
+    # (at a fixed step interval a small chi over-filters: the incline's finding, docs/numerics.md)
+    for chi, reg in ((0.05, 2000), (0.25, 400), (0.5, 200)):
+        out.append(_c(f"dx0.01_chi{chi}_reg{reg}", "jobs/collapse_coarse.toml",
+                      ["scene.dx=0.01", f"time.t_end={t_end}", "output.interval=0.05", f"numerics.chi={chi}",
+                       f"numerics.regularise_interval={reg}"], "chi", chi))
     return out
 
 
@@ -103,9 +110,17 @@ def drum_cases(quick):
     t_end = 3.0 if quick else 6.0
     oms = ("1",) if quick else ("0_5", "1", "2")
     # coarse resolutions of every omega first: the finest (the most expensive) run last
-    return [_c(f"w{w}_dx{dx:g}", f"jobs/drum_w{w}.toml",
-               [f"scene.dx={dx!r}", f"time.t_end={t_end}", "output.interval=0.1"], "dx", dx)
-            for dx in dxs for w in oms]
+    out = [_c(f"w{w}_dx{dx:g}", f"jobs/drum_w{w}.toml",
+              [f"scene.dx={dx!r}", f"time.t_end={t_end}", "output.interval=0.1"], "dx", dx)
+           for dx in dxs for w in oms]
+    if not quick:
+        # chi at the job's filter period (chi x interval = 100), omega = 1, coarsest dx, 3 s
+        # (first avalanche ~1.1 s, steady from ~2.1 s)
+        for chi, reg in ((1.0, 100), (0.5, 200), (0.25, 400), (0.05, 2000)):
+            out.append(_c(f"w1_dx0.012_t3_chi{chi}_reg{reg}", "jobs/drum_w1.toml",
+                          ["scene.dx=0.012", "time.t_end=3.0", "output.interval=0.1", f"numerics.chi={chi}",
+                           f"numerics.regularise_interval={reg}"], "chi", chi))
+    return out
 
 
 CASES = {"incline": incline_cases, "element": element_cases, "collapse": collapse_cases, "drum": drum_cases}
