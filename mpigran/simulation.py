@@ -55,6 +55,17 @@ def build_particles(ctx, scene):
     return p
 
 
+def _landing_step(dt, rest):
+    """dt, or the rest of the way to a target time when that is at most dt (1 + 1e-6): the step
+    lands on the target instead of leaving a round-off remainder for a spurious extra step of
+    ~1e-12 s (which used to write the final snapshot twice)."""
+    return rest if rest <= dt * (1.0 + 1e-6) else dt
+
+
+def _steps_remain(t, t_end):
+    return t < t_end - 1e-12 * max(1.0, abs(t_end))
+
+
 class Simulation:
     """Holds the pieces of one run; ``run()`` is the loop."""
 
@@ -145,9 +156,9 @@ class Simulation:
 
         Returns the reduced signal flag (> 0: a signal asked the run to stop).
         """
-        dt = min(self.dt, t_end - self.t)
+        dt = _landing_step(self.dt, t_end - self.t)
         if self.events and self.events[0][0] > self.t:
-            dt = min(dt, self.events[0][0] - self.t)     # land exactly on an event
+            dt = min(dt, _landing_step(self.dt, self.events[0][0] - self.t))   # land exactly on an event
         L0 = self._shear_rate(self.t)
         self.evaluate.begin_step(self._pair_skin(dt))
         self.scheme(self.p, self.fields, dt, self.t, self._evaluate, self._after_stage)
@@ -248,7 +259,7 @@ class Simulation:
         steps0, t0 = self.step, self.t
         last_progress = wall0
         status = "completed"
-        while self.t < t_end - 1e-12 * max(1.0, abs(t_end)) and self.step < max_steps:
+        while _steps_remain(self.t, t_end) and self.step < max_steps:
             signalled = self.advance(t_end)
             self.output_if_due(t_end)
             now = time.perf_counter()

@@ -168,8 +168,10 @@ def extras(scene, case, summary, run_dir, job):
         if sig:
             out["sigma_zz(z) vs rho g cos(theta) (H - z); error: L2 / base"] = sig["zz"]
             out["sigma_xz(z) vs rho g sin(theta) (H - z); error: L2 / base"] = sig["xz"]
-        out["time to steady state (s)"] = (m.get("t_steady_s") if m.get("steady_reached") else None, None, None)
-        out["layer mean speed at t_end (m/s)"] = (m.get("mean_speed_final"), None, None)
+        t_st, v_at = _incline_mean_speed(run_dir)
+        out["time to steady state (s)"] = (t_st, None, None)
+        for t_s, v in v_at.items():
+            out[f"layer mean speed at {t_s:g} s (m/s)"] = (v, None, None)
         out["settled height (m)"] = (m.get("settled_height_m"), None, None)
         out["mean density (kg/m^3)"] = (m.get("mean_density"), None, None)
     elif scene == "collapse":
@@ -190,6 +192,32 @@ def extras(scene, case, summary, run_dir, job):
         for k, r in (ref or {}).items():
             out[f"{k} (Pa) vs REFERENCE.md"] = (vals[k], r, _rel(vals[k], r))
     return out
+
+
+def _incline_mean_speed(run_dir):
+    """(time to steady state or None, {t: layer mean speed} at 1 s, 2 s and the end) from the
+    run's mean_velocity.csv; snapshots closer than 1e-6 s are one state (a final snapshot can
+    repeat the last regular one a round-off later), so a duplicate never fakes a steady state."""
+    import csv
+    import os
+    from ..analysis.incline import steady_window
+    path = os.path.join(run_dir, "mean_velocity.csv")
+    if not os.path.exists(path):
+        return None, {}
+    t, v = [], []
+    with open(path) as fh:
+        for r in csv.DictReader(fh):
+            if t and float(r["t"]) - t[-1] < 1e-6:
+                t.pop(); v.pop()
+            t.append(float(r["t"])); v.append(float(r["mean_vx"]))
+    import numpy as np
+    t_st, i = steady_window(np.array(t), np.array(v))
+    at = {}
+    for tq in (1.0, 2.0, t[-1]):
+        k = int(np.argmin(np.abs(np.array(t) - tq)))
+        if abs(t[k] - tq) < 1e-6:
+            at[round(t[k], 6)] = v[k]
+    return (float(t_st) if i < len(t) - 1 else None), at
 
 
 def _incline_stress_errors(summary, run_dir, sc):

@@ -307,6 +307,13 @@ def _result_lines(scene, records, res):
         if k.endswith("_errors_coarse_to_fine"):
             key = k.removesuffix("_errors_coarse_to_fine")
             o = res.get(f"{key}_observed_order")
+            if all(e is None or e != e for e in v):          # e.g. 26 deg: the model has no steady flow
+                fin = [r for r in records if _series_key(scene, r["case"]) == key and r["status"] == "completed"]
+                sp = {lab: x[0] for r in fin[-1:] for lab, x in r.get("extras", {}).items() if "mean speed" in lab}
+                out.append(f"- {key}: no reference (the model-consistent target has no steady flow: "
+                           f"B = rho g (sin theta - mu_ss cos theta) <= 0); what the run does: "
+                           + ", ".join(f"{lab.removeprefix('layer ')} {_fmt(x)}" for lab, x in sorted(sp.items())))
+                continue
             out.append(f"- {key}: error coarse to fine " + " / ".join(_fmt(e) for e in v)
                        + (f", observed order {o:.2f} (fitted, not asserted)" if o is not None else ""))
         elif k.endswith(": best_chi_accuracy_per_second"):
