@@ -4,8 +4,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -30,7 +32,9 @@ def run_case(scene, case, root, force=False, report_only=False):
                 return _record(scene, case, summ, resumed=True)
     if report_only:
         return {"case": case["name"], "knob": case["knob"], "value": case["value"], "status": "not run"}
-    os.makedirs(out, exist_ok=True)
+    if os.path.isdir(out):
+        shutil.rmtree(out)             # a rerun must not mix its snapshots with an older run's
+    os.makedirs(out)
     cmd = mpirun_command(case["ranks"]) + [sys.executable, "-m", "mpigran", "run", case["job"], "--quiet",
                                     "--set", f"output.path={out}"]
     for s in case["sets"]:
@@ -49,7 +53,9 @@ def _record(scene, case, summ, resumed=False):
         s = json.load(fh)
     rec = {"case": case["name"], "knob": case["knob"], "value": case["value"], "status": s["status"],
            "ranks": s["ranks"], "particles": s["particles"], "steps": s["steps"],
-           "wall_time_s": s["wall_time_s"], "resumed": resumed}
+           "wall_time_s": s["wall_time_s"], "resumed": resumed,
+           # when it ran: wall times of runs that shared the cores are not comparable
+           "finished_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime(os.path.getmtime(summ)))}
     try:
         err, val, ref, unit = C.metric(scene, s)
         rec.update(error=err, value_measured=val, reference=ref, unit=unit)
@@ -189,7 +195,7 @@ def write_docs(scene, records, res, docs, quick):
     d = os.path.join(docs, scene)
     os.makedirs(d, exist_ok=True)
     cols = ["case", "knob", "value", "status", "ranks", "particles", "steps", "wall_time_s",
-            "value_measured", "reference", "error"]
+            "value_measured", "reference", "error", "finished_utc"]
     write_csv(os.path.join(d, "data.csv"), cols, [[r.get(c) for c in cols] for r in records])
     plt = pyplot()
     if plt is not None:
@@ -341,12 +347,12 @@ def _readme(scene, records, res, quick):
              f"{' --quick' if quick else ''}` (2 ranks; finished cases are reused; "
              f"`--report-only` rebuilds this page from the finished runs). The cases' wall time adds up to "
              f"{sum(r.get('wall_time_s') or 0.0 for r in records):.0f} s on this machine (2 cores).", "",
-             "| case | varies | value | status | particles | steps | wall (s) | measured | reference | error |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| case | varies | value | status | particles | steps | wall (s) | measured | reference | error | finished (UTC) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         lines.append(f"| {r['case']} | {r['knob']} | {_fmt(r['value'])} | {r['status']} | {_fmt(r.get('particles'))} | "
                      f"{_fmt(r.get('steps'))} | {_fmt(r.get('wall_time_s'))} | {_fmt(r.get('value_measured'), 6)} | "
-                     f"{_fmt(r.get('reference'), 6)} | {_fmt(r.get('error'))} |")
+                     f"{_fmt(r.get('reference'), 6)} | {_fmt(r.get('error'))} | {r.get('finished_utc', '')} |")
     pending = [r["case"] for r in records if r["status"] == "not run"]
     if pending:
         lines += ["", f"**Incomplete study**: {len(pending)} of {len(records)} cases not run yet "
@@ -370,10 +376,12 @@ def _readme(scene, records, res, quick):
     return "\n".join(lines)
 
 
-def study(scene, quick, root, docs, force=False, log=print, report_only=False):
+def study(scene, quick, root, docs, force=False, log=print, report_only=False, rerun=()):
+    """Run (or reuse) a scene's cases and write its report; ``rerun``: case names to run again
+    even if finished (e.g. to re-time runs that shared the cores)."""
     recs = []
     for case in C.CASES[scene](quick):
-        r = run_case(scene, case, root, force, report_only)
+        r = run_case(scene, case, root, force or case["name"] in rerun, report_only and case["name"] not in rerun)
         log(f"  {scene}/{case['name']}: {r['status']} {r.get('message', '')} error={r.get('error')} "
             f"wall={r.get('wall_time_s', 0):.1f}s{' (reused)' if r.get('resumed') else ''}")
         recs.append(r)
