@@ -57,7 +57,10 @@ def steady_window(times, mean_v, frac=0.02):
     return times[i], i
 
 
-def analyse(run_dir, job, average_last=5):
+AVERAGE_LAST = 5          # snapshots averaged for the profiles; a steady state must hold over them
+
+
+def analyse(run_dir, job, average_last=AVERAGE_LAST):
     """Profiles, both analytic targets, L2 errors, mean-velocity series -> dict (+ CSV, PNG)."""
     import mpigran
     from ..element.stationary import stationary_state
@@ -80,7 +83,7 @@ def analyse(run_dir, job, average_last=5):
     mu_ss = stationary_state(mat)["mu_ss"]
     targets = {"model": mu_ss, "paper": math.tan(math.radians(25.0))}
     out = {"settled_height_m": H, "mean_density": rho, "mu_ss": mu_ss,
-           "t_steady_s": float(t_steady), "steady_reached": bool(i_steady < len(times) - 1),
+           "t_steady_s": float(t_steady), "steady_reached": bool(len(times) - i_steady >= average_last),
            "surface_speed_sph": float(prof["vx"][-1]), "mean_speed_final": float(mean_v[-1])}
     rows_an = {}
     for name, mu in targets.items():

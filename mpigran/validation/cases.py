@@ -200,7 +200,7 @@ def _incline_mean_speed(run_dir):
     repeat the last regular one a round-off later), so a duplicate never fakes a steady state."""
     import csv
     import os
-    from ..analysis.incline import steady_window
+    from ..analysis.incline import AVERAGE_LAST, steady_window
     path = os.path.join(run_dir, "mean_velocity.csv")
     if not os.path.exists(path):
         return None, {}
@@ -217,7 +217,9 @@ def _incline_mean_speed(run_dir):
         k = int(np.argmin(np.abs(np.array(t) - tq)))
         if abs(t[k] - tq) < 1e-6:
             at[round(t[k], 6)] = v[k]
-    return (float(t_st) if i < len(t) - 1 else None), at
+    # steady only if it holds over the profile's averaging window (the last 5 snapshots):
+    # the last two points of a slow decay are always within 2 % of each other
+    return (float(t_st) if len(t) - i >= AVERAGE_LAST else None), at
 
 
 def _incline_stress_errors(summary, run_dir, sc):

@@ -29,6 +29,10 @@ def test_incline_stress_profiles_against_equilibrium(tmp_path, perturb):
     szz = [-(1 + perturb) * rho * g * math.cos(th) * (H - zi) for zi in z]
     sxz = [rho * g * math.sin(th) * (H - zi) for zi in z]
     write_csv(str(tmp_path / "profile.csv"), ["z", "sigma_zz", "sigma_xz"], zip(z, szz, sxz))
+    # layer mean speed: rising, steady from 1.7 s, the final snapshot written twice
+    t = [0.1 * k for k in range(31)] + [3.0 + 4e-12]
+    v = [min(tk, 1.7) * 0.1 for tk in t]
+    write_csv(str(tmp_path / "mean_velocity.csv"), ["t", "mean_vx"], zip(t, v))
     summ = {"measured": {"settled_height_m": H, "mean_density": rho, "surface_speed_sph": 0.25,
                          "surface_speed_paper": 0.34, "L2_error_paper": 0.18, "steady_reached": True,
                          "t_steady_s": 1.7}}
@@ -39,7 +43,18 @@ def test_incline_stress_profiles_against_equilibrium(tmp_path, perturb):
     # the L2 over the layers of a 2 % scaling, relative to the base value: 2 % x rms((H - z)/H)
     rms = math.sqrt(sum(((H - zi) / H) ** 2 for zi in z) / len(z))
     assert e_zz == pytest.approx(perturb * rms, rel=1e-9, abs=1e-12)
-    assert ex["time to steady state (s)"][0] == 1.7
+    assert ex["time to steady state (s)"][0] == pytest.approx(1.7)
+    assert ex["layer mean speed at 3 s (m/s)"][0] == pytest.approx(0.17)
+
+
+def test_incline_decaying_layer_has_no_steady_time(tmp_path):
+    # 26 deg: creep decaying by ~1 % per snapshot; a duplicated final snapshot must not look steady
+    t = [0.1 * k for k in range(31)] + [3.0 + 4e-12]
+    v = [0.03 * 0.99 ** (10 * tk) for tk in t]
+    write_csv(str(tmp_path / "mean_velocity.csv"), ["t", "mean_vx"], zip(t, v))
+    ex = C.extras("incline", {}, {"measured": {}}, str(tmp_path), {"scene": {"theta_deg": 26.0, "g": 9.81}})
+    assert ex["time to steady state (s)"][0] is None
+    assert ex["layer mean speed at 1 s (m/s)"][0] == pytest.approx(0.03 * 0.99 ** 10)
 
 
 def _collapse(case, dx, runout, height, chi=None, knob="dx"):
