@@ -98,10 +98,12 @@ def collapse_cases(quick):
         return out
     # chi at the job's MLS filter period (chi x interval = 1 x 100): the time step alone varies
     # (at a fixed step interval a small chi over-filters: the incline's finding, docs/numerics.md)
-    for chi, reg in ((0.05, 2000), (0.25, 400), (0.5, 200)):
-        out.append(_c(f"dx0.01_chi{chi}_reg{reg}", "jobs/collapse_coarse.toml",
-                      ["scene.dx=0.01", f"time.t_end={t_end}", "output.interval=0.05", f"numerics.chi={chi}",
-                       f"numerics.regularise_interval={reg}"], "chi", chi))
+    # at dx 0.01 and at the job's dx 0.004
+    for dx in (0.01, 0.004):
+        for chi, reg in ((0.05, 2000), (0.25, 400), (0.5, 200)):
+            out.append(_c(f"dx{dx:g}_chi{chi}_reg{reg}", "jobs/collapse_coarse.toml",
+                          [f"scene.dx={dx!r}", f"time.t_end={t_end}", "output.interval=0.05", f"numerics.chi={chi}",
+                           f"numerics.regularise_interval={reg}"], "chi", chi))
     return out
 
 

@@ -15,6 +15,7 @@ from ..launch import mpirun_command
 from . import cases as C
 
 PAPER_CHI = 0.05                      # the paper's Courant factor
+AS_ACCURATE = 0.01                    # "as accurate as chi = 0.05": the measured value within 1 %
 TOP = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -185,8 +186,11 @@ def analyse(scene, records):
         paper = [r for r in g if r.get("chi") == PAPER_CHI]
         if paper and paper[0].get("value_measured"):
             v0 = paper[0]["value_measured"]
-            res[f"{key}: change_vs_chi{PAPER_CHI}"] = {
-                str(r["chi"]): abs(r["value_measured"] - v0) / abs(v0) for r in sorted(g, key=lambda r: r["chi"])}
+            ch = {r["chi"]: abs(r["value_measured"] - v0) / abs(v0) for r in sorted(g, key=lambda r: r["chi"])}
+            res[f"{key}: change_vs_chi{PAPER_CHI}"] = {str(c): d for c, d in ch.items()}
+            # the largest (cheapest) chi whose result is within AS_ACCURATE of the paper's chi's
+            ok = [c for c, d in ch.items() if d <= AS_ACCURATE]
+            res[f"{key}: largest_chi_as_accurate_as_chi{PAPER_CHI}"] = max(ok)
     return res
 
 
@@ -328,8 +332,11 @@ def _result_lines(scene, records, res):
             out.append(f"- {key}: error by chi " + ", ".join(f"{c}: {_fmt(e)}" for c, e in errs.items())
                        + f"; best accuracy per second (smallest error x wall time) at chi = {_fmt(v)}")
         elif k.endswith(f": change_vs_chi{PAPER_CHI}"):
-            out.append(f"- {k.split(': ')[0]}: change of the measured value against chi = {PAPER_CHI}: "
-                       + ", ".join(f"chi {c}: {100 * d:.2f} %" for c, d in v.items()))
+            key = k.split(": ")[0]
+            out.append(f"- {key}: change of the measured value against chi = {PAPER_CHI}: "
+                       + ", ".join(f"chi {c}: {100 * d:.3g} %" for c, d in v.items())
+                       + f"; the largest chi within {100 * AS_ACCURATE:g} % of it: "
+                       + _fmt(res.get(f"{key}: largest_chi_as_accurate_as_chi{PAPER_CHI}")))
     if scene == "collapse" and "runout_reference" in res:
         out.append(f"- run-out: reference {_fmt(res['runout_reference'])} m ({res['runout_reference_kind']}"
                    + (f", order {res['runout_order']:.2f}" if res.get("runout_order") else "") + "); change "
