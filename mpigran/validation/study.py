@@ -162,6 +162,13 @@ def analyse(scene, records):
         errs = [r["error"] for r in g]
         res[f"{key}_errors_coarse_to_fine"] = errs
         res[f"{key}_observed_order"] = observed_order([r["value"] for r in g], errs)
+        if scene == "drum" and len(g) >= 2:
+            # the error against the paper is mostly the model's; the discretisation's own share is
+            # each run's distance from the finest dx (depth and inclination)
+            inc = [r.get("extras", {}).get("surface inclination (deg) vs Table 5", (None,))[0] for r in g]
+            res[f"{key}_depth_coarse_to_fine_m"] = [r["value_measured"] for r in g]
+            res[f"{key}_inclination_coarse_to_fine_deg"] = inc
+            res[f"{key}_depth_change_vs_finest"] = [abs(r["value_measured"] / g[-1]["value_measured"] - 1) for r in g]
     # best accuracy per second (smallest error x wall time) among the runs of one resolution
     # that differ only in chi, grouped two ways: at a fixed MLS step interval (the filter's
     # period in time then scales with chi) and at a fixed period chi x interval (~ h/c units:
@@ -324,6 +331,9 @@ def _result_lines(scene, records, res):
                            f"B = rho g (sin theta - mu_ss cos theta) <= 0); what the run does: "
                            + ", ".join(f"{lab.removeprefix('layer ')} {_fmt(x)}" for lab, x in sorted(sp.items())))
                 continue
+            if scene == "drum":        # against the paper: the model's error, not a convergence order
+                out.append(f"- {key}: depth error against Table 5, coarse to fine " + " / ".join(_fmt(e) for e in v))
+                continue
             out.append(f"- {key}: error coarse to fine " + " / ".join(_fmt(e) for e in v)
                        + (f", observed order {o:.2f} (fitted, not asserted)" if o is not None else ""))
         elif k.endswith(": best_chi_accuracy_per_second"):
@@ -337,6 +347,11 @@ def _result_lines(scene, records, res):
                        + ", ".join(f"chi {c}: {100 * d:.3g} %" for c, d in v.items())
                        + f"; the largest chi within {100 * AS_ACCURATE:g} % of it: "
                        + _fmt(res.get(f"{key}: largest_chi_as_accurate_as_chi{PAPER_CHI}")))
+    for k, v in res.items():
+        if k.endswith("_depth_coarse_to_fine_m"):
+            key = k.removesuffix("_depth_coarse_to_fine_m")
+            out.append(f"- {key}: flowing depth coarse to fine " + " / ".join(_fmt(x) for x in v) + " m, inclination "
+                       + " / ".join(_fmt(x) for x in res.get(f"{key}_inclination_coarse_to_fine_deg", [])) + " deg")
     if scene == "collapse" and "runout_reference" in res:
         out.append(f"- run-out: reference {_fmt(res['runout_reference'])} m ({res['runout_reference_kind']}"
                    + (f", order {res['runout_order']:.2f}" if res.get("runout_order") else "") + "); change "
