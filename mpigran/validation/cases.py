@@ -98,9 +98,10 @@ def collapse_cases(quick):
         return out
     # chi at the job's MLS filter period (chi x interval = 1 x 100): the time step alone varies
     # (at a fixed step interval a small chi over-filters: the incline's finding, docs/numerics.md)
-    # at dx 0.01 and at the job's dx 0.004
-    for dx in (0.01, 0.004):
-        for chi, reg in ((0.05, 2000), (0.25, 400), (0.5, 200)):
+    # at dx 0.01, and at the job's dx 0.004 without the paper's chi (at 0.01, chi 0.25 gave
+    # chi 0.05's run-out to 3e-5; 0.05 at 4 mm would cost 14 min)
+    for dx, pairs in ((0.01, ((0.05, 2000), (0.25, 400), (0.5, 200))), (0.004, ((0.25, 400), (0.5, 200)))):
+        for chi, reg in pairs:
             out.append(_c(f"dx{dx:g}_chi{chi}_reg{reg}", "jobs/collapse_coarse.toml",
                           [f"scene.dx={dx!r}", f"time.t_end={t_end}", "output.interval=0.05", f"numerics.chi={chi}",
                            f"numerics.regularise_interval={reg}"], "chi", chi))

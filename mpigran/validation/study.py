@@ -14,7 +14,6 @@ import numpy as np
 from ..launch import mpirun_command
 from . import cases as C
 
-PAPER_CHI = 0.05                      # the paper's Courant factor
 AS_ACCURATE = 0.01                    # "as accurate as chi = 0.05": the measured value within 1 %
 TOP = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -190,14 +189,15 @@ def analyse(scene, records):
         res[f"{key}: best_chi_accuracy_per_second"] = best.get("chi")
         # "as accurate as the paper's chi = 0.05": each chi's error and its change against that run's
         res[f"{key}: error_by_chi"] = {str(r["chi"]): r["error"] for r in sorted(g, key=lambda r: r["chi"])}
-        paper = [r for r in g if r.get("chi") == PAPER_CHI]
-        if paper and paper[0].get("value_measured"):
-            v0 = paper[0]["value_measured"]
+        # against the smallest chi of the group: the paper's 0.05 where it was run
+        ref = min(g, key=lambda r: r["chi"])
+        if ref.get("value_measured"):
+            v0, c0 = ref["value_measured"], ref["chi"]
             ch = {r["chi"]: abs(r["value_measured"] - v0) / abs(v0) for r in sorted(g, key=lambda r: r["chi"])}
-            res[f"{key}: change_vs_chi{PAPER_CHI}"] = {str(c): d for c, d in ch.items()}
-            # the largest (cheapest) chi whose result is within AS_ACCURATE of the paper's chi's
+            res[f"{key}: change_vs_chi{c0:g}"] = {str(c): d for c, d in ch.items()}
+            # the largest (cheapest) chi whose result is within AS_ACCURATE of the smallest chi's
             ok = [c for c, d in ch.items() if d <= AS_ACCURATE]
-            res[f"{key}: largest_chi_as_accurate_as_chi{PAPER_CHI}"] = max(ok)
+            res[f"{key}: largest_chi_as_accurate_as_chi{c0:g}"] = max(ok)
     return res
 
 
@@ -341,12 +341,12 @@ def _result_lines(scene, records, res):
             errs = res.get(f"{key}: error_by_chi", {})
             out.append(f"- {key}: error by chi " + ", ".join(f"{c}: {_fmt(e)}" for c, e in errs.items())
                        + f"; best accuracy per second (smallest error x wall time) at chi = {_fmt(v)}")
-        elif k.endswith(f": change_vs_chi{PAPER_CHI}"):
-            key = k.split(": ")[0]
-            out.append(f"- {key}: change of the measured value against chi = {PAPER_CHI}: "
+        elif ": change_vs_chi" in k:
+            key, c0 = k.split(": ")[0], k.split("change_vs_chi")[1]
+            out.append(f"- {key}: change of the measured value against chi = {c0}: "
                        + ", ".join(f"chi {c}: {100 * d:.3g} %" for c, d in v.items())
                        + f"; the largest chi within {100 * AS_ACCURATE:g} % of it: "
-                       + _fmt(res.get(f"{key}: largest_chi_as_accurate_as_chi{PAPER_CHI}")))
+                       + _fmt(res.get(f"{key}: largest_chi_as_accurate_as_chi{c0}")))
     for k, v in res.items():
         if k.endswith("_depth_coarse_to_fine_m"):
             key = k.removesuffix("_depth_coarse_to_fine_m")
