@@ -149,6 +149,15 @@ def metric(scene, summary):
     raise KeyError(scene)
 
 
+def standard_error(scene, summary):
+    """Standard error of a run's primary value where it is a mean over snapshots (the drum's
+    depth: std / sqrt(snapshots)); None where the value is one deterministic number."""
+    m = summary.get("measured", {})
+    if scene == "drum" and m.get("flowing_depth_std") is not None and m.get("steady_snapshots"):
+        return m["flowing_depth_std"] / math.sqrt(m["steady_snapshots"])
+    return None
+
+
 def _rel(v, ref):
     return None if v is None or not ref else abs(v - ref) / abs(ref)
 

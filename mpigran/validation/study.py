@@ -58,7 +58,7 @@ def _record(scene, case, summ, resumed=False):
            "finished_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime(os.path.getmtime(summ)))}
     try:
         err, val, ref, unit = C.metric(scene, s)
-        rec.update(error=err, value_measured=val, reference=ref, unit=unit)
+        rec.update(error=err, value_measured=val, reference=ref, unit=unit, value_se=C.standard_error(scene, s))
     except (KeyError, TypeError) as exc:
         rec.update(error=None, value_measured=None, reference=None, unit="", message=f"no metric: {exc}")
     rec["measured"] = s.get("measured", {})
@@ -195,8 +195,13 @@ def analyse(scene, records):
             v0, c0 = ref["value_measured"], ref["chi"]
             ch = {r["chi"]: abs(r["value_measured"] - v0) / abs(v0) for r in sorted(g, key=lambda r: r["chi"])}
             res[f"{key}: change_vs_chi{c0:g}"] = {str(c): d for c, d in ch.items()}
-            # the largest (cheapest) chi whose result is within AS_ACCURATE of the smallest chi's
-            ok = [c for c, d in ch.items() if d <= AS_ACCURATE]
+            # the largest (cheapest) chi whose result is within AS_ACCURATE of the smallest chi's, or
+            # within the two runs' combined standard error where the value is a mean (drum depth)
+            tol = {r["chi"]: max(AS_ACCURATE, ((r.get("value_se") or 0.0) + (ref.get("value_se") or 0.0)) / abs(v0))
+                   for r in g}
+            if any(tol[c] > AS_ACCURATE for c in ch):
+                res[f"{key}: tolerance_vs_chi{c0:g}"] = {str(c): tol[c] for c in ch}
+            ok = [c for c, d in ch.items() if d <= tol[c]]
             res[f"{key}: largest_chi_as_accurate_as_chi{c0:g}"] = max(ok)
     return res
 
@@ -348,7 +353,11 @@ def _result_lines(scene, records, res):
             key, c0 = k.split(": ")[0], k.split("change_vs_chi")[1]
             out.append(f"- {key}: change of the measured value against chi = {c0}: "
                        + ", ".join(f"chi {c}: {100 * d:.3g} %" for c, d in v.items())
-                       + f"; the largest chi within {100 * AS_ACCURATE:g} % of it: "
+                       + (f" (tolerance: the runs' combined standard error, " + ", ".join(
+                           f"chi {c}: {100 * t:.3g} %" for c, t in res[f"{key}: tolerance_vs_chi{c0}"].items()) + ")"
+                          if f"{key}: tolerance_vs_chi{c0}" in res else "")
+                       + f"; the largest chi within {100 * AS_ACCURATE:g} %"
+                       + (" (or that tolerance)" if f"{key}: tolerance_vs_chi{c0}" in res else "") + " of it: "
                        + _fmt(res.get(f"{key}: largest_chi_as_accurate_as_chi{c0}")))
     for k, v in res.items():
         if k.endswith("_depth_coarse_to_fine_m"):
