@@ -90,11 +90,15 @@ def element_cases(quick):
 def collapse_cases(quick):
     dxs = (0.01, 0.005, 0.004) if quick else (0.01, 0.005, 0.004, 0.002)
     t_end = 0.6 if quick else 1.0
+    # the dx series at chi = 1 with the filter every 100 steps (the job's defaults when it ran;
+    # the jobs now use chi = 0.5 / 200 steps, the chi series' finding at 4 mm)
+    pin = ["numerics.chi=1.0", "numerics.regularise_interval=100"]
     out = [_c(f"dx{dx:g}", "jobs/collapse_coarse.toml", [f"scene.dx={dx!r}", f"time.t_end={t_end}",
-                                                          "output.interval=0.05"], "dx", dx) for dx in dxs]
+                                                          "output.interval=0.05"] + pin, "dx", dx) for dx in dxs]
     if quick:
         out.append(_c("dx0.01_chi0.5", "jobs/collapse_coarse.toml",
-                      ["scene.dx=0.01", f"time.t_end={t_end}", "numerics.chi=0.5"], "chi", 0.5))
+                      ["scene.dx=0.01", f"time.t_end={t_end}", "numerics.chi=0.5", "numerics.regularise_interval=100"],
+                      "chi", 0.5))
         return out
     # chi at the job's MLS filter period (chi x interval = 1 x 100): the time step alone varies
     # (at a fixed step interval a small chi over-filters: the incline's finding, docs/numerics.md)
