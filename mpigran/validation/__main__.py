@@ -10,7 +10,7 @@ from .study import TOP, study
 
 
 METRIC = {"incline": "surface speed (m/s); error: L2 of v_x(z) vs the model-consistent profile",
-          "element": "sigma_xz at gamma 0.3 (Pa) vs the stress-point driver",
+          "element": "final sigma_xz (Pa; gamma 0.3, annular: t = 0.5 s) vs the stress-point driver",
           "collapse": "final run-out (m) vs its Richardson extrapolation",
           "drum": "flowing depth (m) vs the paper's Table 5"}
 
