@@ -5,7 +5,8 @@ import os
 import time
 
 from . import stability
-from .cases import CASES
+from .cases import CASES, series_key
+from .report import fmt as f
 from .study import TOP, study
 
 
@@ -20,17 +21,11 @@ def summary_table(results):
     then that run's secondary metrics that have a reference (or are times)."""
     rows = ["| scene | metric | reference | mpigran | error | dx / resolution | wall (s) | ranks |",
             "|---|---|---|---|---|---|---|---|"]
-    f = lambda v: "" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
     for scene, (recs, res) in results.items():
         ok = [r for r in recs if r["status"] == "completed" and r["knob"] in ("dx", "dgamma", "reference row")]
         groups = {}
         for r in ok:
-            if r["knob"] == "reference row":
-                key = r["case"]
-            elif "_dx" in r["case"] and not r["case"].startswith("dx"):
-                key = r["case"].split("_dx")[0]
-            else:
-                key = scene
+            key = r["case"] if r["knob"] == "reference row" else series_key(scene, r["case"])
             groups.setdefault(key, []).append(r)
         for key in groups:
             fin = min(groups[key], key=lambda r: r["value"] if isinstance(r["value"], float) else 0.0)

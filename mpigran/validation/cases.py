@@ -16,6 +16,14 @@ REFERENCE_MD = {"simple_shear_e0890": {"peak sigma_xz": 14161.0, "sigma_xz": 335
 DRUM_PAPER = {0.5: (0.046, 21.48), 1.0: (0.054, 22.43), 2.0: (0.065, 24.81)}
 
 
+AS_ACCURATE = 0.01        # "as accurate as chi = 0.05": the measured value within 1 %
+
+
+def series_key(scene, case):
+    """The convergence series a case belongs to: "theta27_5_dx15" -> "theta27_5", "dx0.01" -> scene."""
+    return case.split("_dx")[0] if "_dx" in case else scene
+
+
 def _c(name, job, sets, knob, value, ranks=2):
     return {"name": name, "job": job, "sets": list(sets), "knob": knob, "value": value, "ranks": ranks}
 

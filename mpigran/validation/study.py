@@ -13,8 +13,9 @@ import numpy as np
 
 from ..launch import mpirun_command
 from . import cases as C
+from . import report
+from .cases import AS_ACCURATE, series_key
 
-AS_ACCURATE = 0.01                    # "as accurate as chi = 0.05": the measured value within 1 %
 TOP = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -155,7 +156,7 @@ def analyse(scene, records):
                 r["extras"][lab] = (v, hw_inf, abs(v - hw_inf) / hw_inf)
     groups = {}
     for r in dx:
-        groups.setdefault(_series_key(scene, r["case"]), []).append(r)   # one series per scene variant
+        groups.setdefault(series_key(scene, r["case"]), []).append(r)   # one series per scene variant
     for key, g in groups.items():
         g = sorted(g, key=lambda r: -r["value"])
         errs = [r["error"] for r in g]
@@ -215,54 +216,11 @@ def write_docs(scene, records, res, docs, quick):
     write_csv(os.path.join(d, "data.csv"), cols, [[r.get(c) for c in cols] for r in records])
     plt = pyplot()
     if plt is not None:
-        _plot(plt, scene, records, res, os.path.join(d, "work_precision.png"))
+        report.plot(plt, scene, records, res, os.path.join(d, "work_precision.png"))
     with open(os.path.join(d, "README.md"), "w") as fh:
-        fh.write(_readme(scene, records, res, quick))
+        fh.write(report.readme(scene, records, res, quick))
     with open(os.path.join(d, "records.json"), "w") as fh:   # the summary merges scenes from these
         json.dump({"records": records, "results": res}, fh, indent=1, default=str)
-
-
-def _series_key(scene, case):
-    """The convergence series a case belongs to: "theta27_5_dx15" -> "theta27_5", "dx0.01" -> scene."""
-    return case.split("_dx")[0] if "_dx" in case else scene
-
-
-def _plot(plt, scene, records, res, path):
-    """Left: error against wall time, one marker per varied knob (work-precision). Right: error
-    against the resolution per series, with the least-squares power law (the observed order)."""
-    ok = [r for r in records if r.get("error") is not None and r["status"] == "completed"
-          and r["error"] == r["error"]]
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
-    for knob, mk in zip(sorted({r["knob"] for r in ok}), "osD^v<>"):
-        g = [r for r in ok if r["knob"] == knob]
-        ax[0].loglog([r["wall_time_s"] for r in g], [max(r["error"], 1e-16) for r in g], mk, label=knob)
-        for r in g:
-            ax[0].annotate(r["case"], (r["wall_time_s"], max(r["error"], 1e-16)), fontsize=5,
-                           xytext=(2, 2), textcoords="offset points")
-    ax[0].set_xlabel("wall time (s), 2 ranks"); ax[0].set_ylabel("error")
-    if ok:
-        ax[0].legend(fontsize=7)
-    ax[0].set_title("work-precision")
-    series = {}
-    for r in ok:
-        if r["knob"] in ("dx", "dgamma"):
-            series.setdefault(_series_key(scene, r["case"]), []).append(r)
-    for key, g in sorted(series.items()):
-        g = sorted(g, key=lambda r: r["value"])
-        h = np.array([r["value"] for r in g]); e = np.array([max(r["error"], 1e-16) for r in g])
-        line, = ax[1].loglog(h, e, "o-", label=key)
-        o = res.get(f"{key}_observed_order")
-        pos = e > 1e-15
-        if o is not None and pos.sum() >= 2:
-            c = np.polyfit(np.log(h[pos]), np.log(e[pos]), 1)
-            hh = np.geomspace(h[pos].min(), h[pos].max(), 20)
-            ax[1].loglog(hh, np.exp(np.polyval(c, np.log(hh))), "--", color=line.get_color(), lw=0.8,
-                         label=f"{key}: order {o:.2f}")
-    if series:
-        knob = next(iter(series.values()))[0]["knob"]
-        ax[1].set_xlabel(knob + (" (m)" if knob == "dx" else "")); ax[1].set_ylabel("error")
-        ax[1].legend(fontsize=7); ax[1].set_title("convergence (fitted order: dashed)")
-    fig.tight_layout(); fig.savefig(path, dpi=110); plt.close(fig)
 
 
 def load_scene(docs, scene):
@@ -273,141 +231,6 @@ def load_scene(docs, scene):
     with open(path) as fh:
         d = json.load(fh)
     return d["records"], d["results"]
-
-
-METRIC_TEXT = {
-    "incline": "L2 error of the steady v_x(z) against the model-consistent analytic profile (SPEC 6.3, "
-               "mu_ss of the stationary state, the run's settled height and mean density), normalised by "
-               "its surface speed. The paper's tan 25 deg target is reported beside it in each run's summary.",
-    "element": "Relative error of the SPH block's sigma_xz at gamma = 0.3 (e0 = 0.890, Table 1, "
-               "p0 = 100 kPa) against the stress-point driver (Radau, rtol 1e-9), which reproduces "
-               "REFERENCE.md's 3.354 kPa; resolution = strain increment per step (dgamma_max).",
-    "collapse": "Final run-out against its Richardson extrapolation from the three finest dx.",
-    "drum": "Flowing depth (speed in the rotating frame below 10 % of its surface value, along the "
-            "surface normal through the centre) against the paper's Table 5.",
-}
-
-
-SETUP_TEXT = {
-    "incline": "Steady flow down a rough incline (paper 5.1, SPEC 6.3): a periodic H x H layer, H = 0.03 m, "
-               "Table 4 sand (e0 = 0.8966), 4 layers of fixed boundary particles, from rest for 3 s; the "
-               "profiles are averaged over the last 5 snapshots (0.5 s). Jobs `jobs/incline_27_5.toml`, "
-               "`jobs/incline_30.toml`, `jobs/incline_26.toml` with the cases' `--set` overrides; the cases pin "
-               "chi and the MLS filter interval (100 steps) so that the dx series runs at one filter period "
-               "(docs/numerics.md). Wall times: theta27_5_dx15_chi0.05 and theta27_5_dx30_chi0.3 ran (before "
-               "2026-12-15 02:27 UTC) while the two cores were shared with other runs, so their wall times are "
-               "pessimistic: 1228 s against 763 s for the same 600 001 steps of theta27_5_dx15_chi0.05_reg1000 "
-               "on the idle machine; every other case ran alone.",
-    "element": "Undrained simple shear of a periodic block (paper 4.1, SPEC 6.1), imposed velocity gradient "
-               "(no momentum solve), Table 1 sand at p0 = 100 kPa, L_xz = 0.01 1/s to gamma = 0.3; the full "
-               "study adds the hardening e0 = 0.800 and the annular shear cell (Table 2, e0 = 0.908, "
-               "j = 10 1/s, to t = 0.5 s), i.e. the rows of ../shared/REFERENCE.md.",
-    "collapse": "Collapse of a granular column (paper 5.2, SPEC 6.4): a 0.2 m x 0.1 m pile against the left "
-                "wall on a rough floor, collapse set (e0 = 0.870), settled for 0.1 s under a retaining wall "
-                "that is then removed, run to 1 s (`jobs/collapse_coarse.toml`). Run-out: the toe's outer edge; "
-                "height: the pile's top within 2 dx of the left wall.",
-    "drum": "Rotating drum (paper 5.3, SPEC 6.5): R = 0.144 m, half filled, Table 4 sand, settled for 0.1 s "
-            "then rotated at omega = 0.5, 1, 2 rad/s for 6 s (`jobs/drum_w*.toml`). Depth and inclination "
-            "are means over the snapshots from 1 s after the first avalanche (the steady avalanching regime).",
-}
-
-
-def _fmt(v, digits=4):
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return "nan" if v != v else f"{v:.{digits}g}"
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_fmt(x, digits) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k}: {_fmt(x, digits)}" for k, x in v.items()) + "}"
-    return str(v)
-
-
-def _result_lines(scene, records, res):
-    """The study's findings in words: per series the errors coarse to fine and the fitted order,
-    the extrapolated values, the chi comparisons."""
-    out = []
-    for k, v in res.items():
-        if k.endswith("_errors_coarse_to_fine"):
-            key = k.removesuffix("_errors_coarse_to_fine")
-            o = res.get(f"{key}_observed_order")
-            if all(e is None or e != e for e in v):          # e.g. 26 deg: the model has no steady flow
-                fin = [r for r in records if _series_key(scene, r["case"]) == key and r["status"] == "completed"]
-                sp = {lab: x[0] for r in fin[-1:] for lab, x in r.get("extras", {}).items() if "mean speed" in lab}
-                out.append(f"- {key}: no reference (the model-consistent target has no steady flow: "
-                           f"B = rho g (sin theta - mu_ss cos theta) <= 0); what the run does: "
-                           + ", ".join(f"{lab.removeprefix('layer ')} {_fmt(x)}" for lab, x in sorted(sp.items())))
-                continue
-            if scene == "drum":        # against the paper: the model's error, not a convergence order
-                out.append(f"- {key}: depth error against Table 5, coarse to fine " + " / ".join(_fmt(e) for e in v))
-                continue
-            out.append(f"- {key}: error coarse to fine " + " / ".join(_fmt(e) for e in v)
-                       + (f", observed order {o:.2f} (fitted, not asserted)" if o is not None else ""))
-        elif k.endswith(": best_chi_accuracy_per_second"):
-            key = k.split(": ")[0]
-            errs = res.get(f"{key}: error_by_chi", {})
-            out.append(f"- {key}: error by chi " + ", ".join(f"{c}: {_fmt(e)}" for c, e in errs.items())
-                       + f"; best accuracy per second (smallest error x wall time) at chi = {_fmt(v)}")
-        elif ": change_vs_chi" in k:
-            key, c0 = k.split(": ")[0], k.split("change_vs_chi")[1]
-            out.append(f"- {key}: change of the measured value against chi = {c0}: "
-                       + ", ".join(f"chi {c}: {100 * d:.3g} %" for c, d in v.items())
-                       + (f" (tolerance: the runs' combined standard error, " + ", ".join(
-                           f"chi {c}: {100 * t:.3g} %" for c, t in res[f"{key}: tolerance_vs_chi{c0}"].items()) + ")"
-                          if f"{key}: tolerance_vs_chi{c0}" in res else "")
-                       + f"; the largest chi within {100 * AS_ACCURATE:g} %"
-                       + (" (or that tolerance)" if f"{key}: tolerance_vs_chi{c0}" in res else "") + " of it: "
-                       + _fmt(res.get(f"{key}: largest_chi_as_accurate_as_chi{c0}")))
-    for k, v in res.items():
-        if k.endswith("_depth_coarse_to_fine_m"):
-            key = k.removesuffix("_depth_coarse_to_fine_m")
-            out.append(f"- {key}: flowing depth coarse to fine " + " / ".join(_fmt(x) for x in v) + " m, inclination "
-                       + " / ".join(_fmt(x) for x in res.get(f"{key}_inclination_coarse_to_fine_deg", [])) + " deg")
-    if scene == "collapse" and "runout_reference" in res:
-        out.append(f"- run-out: reference {_fmt(res['runout_reference'])} m ({res['runout_reference_kind']}"
-                   + (f", order {res['runout_order']:.2f}" if res.get("runout_order") else "") + "); change "
-                   f"between the two finest dx {100 * res.get('runout_change_two_finest', math.nan):.2f} %")
-        out.append(f"- height at the wall: reference {_fmt(res.get('height_reference'))} m "
-                   f"({res.get('height_reference_kind')}" + (f", order {res['height_order']:.2f}"
-                                                             if res.get("height_order") else "") + ")")
-    return out or ["- (no completed series)"]
-
-
-def _readme(scene, records, res, quick):
-    lines = [f"# Validation: {scene}", "", f"Setup: {SETUP_TEXT[scene]}", "",
-             f"Metric: {METRIC_TEXT[scene]}", "",
-             f"Mode: {'quick' if quick else 'full'}; reproduce with `scripts/validate {scene}"
-             f"{' --quick' if quick else ''}` (2 ranks; finished cases are reused; "
-             f"`--report-only` rebuilds this page from the finished runs). The cases' wall time adds up to "
-             f"{sum(r.get('wall_time_s') or 0.0 for r in records):.0f} s on this machine (2 cores).", "",
-             "| case | varies | value | status | particles | steps | wall (s) | measured | reference | error | finished (UTC) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in records:
-        lines.append(f"| {r['case']} | {r['knob']} | {_fmt(r['value'])} | {r['status']} | {_fmt(r.get('particles'))} | "
-                     f"{_fmt(r.get('steps'))} | {_fmt(r.get('wall_time_s'))} | {_fmt(r.get('value_measured'), 6)} | "
-                     f"{_fmt(r.get('reference'), 6)} | {_fmt(r.get('error'))} | {r.get('finished_utc', '')} |")
-    pending = [r["case"] for r in records if r["status"] == "not run"]
-    if pending:
-        lines += ["", f"**Incomplete study**: {len(pending)} of {len(records)} cases not run yet "
-                      f"({', '.join(pending)}); `scripts/validate {scene}` runs them and keeps the rest."]
-    labels = list(dict.fromkeys(k for r in records for k in r.get("extras", {})))
-    if labels:
-        lines += ["", "Secondary metrics, per cell: value / reference (relative error):", "",
-                  "| case | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
-        for r in records:
-            if not r.get("extras"):
-                continue
-            cells = []
-            for lab in labels:
-                v, ref, err = (list(r["extras"].get(lab, (None, None, None))) + [None] * 3)[:3]
-                cells.append(_fmt(v, 6) + (f" / {_fmt(ref, 6)}" if ref is not None else "")
-                             + (f" ({100 * err:.2f} %)" if err is not None else ""))
-            lines.append(f"| {r['case']} | " + " | ".join(cells) + " |")
-    lines += ["", "Result:", ""] + _result_lines(scene, records, res)
-    lines += ["", "All results (results.json):", ""] + [f"- {k}: {_fmt(v)}" for k, v in res.items()] + ["",
-              "![work-precision](work_precision.png)", ""]
-    return "\n".join(lines)
 
 
 def study(scene, quick, root, docs, force=False, log=print, report_only=False, rerun=()):
