@@ -1,4 +1,4 @@
-"""`mpigran` command line: run, check, show-job, element, info.
+"""`mpigran` command line: run, check, show-job, element, info; summary, plot, movie (viz/commands.py).
 
 The job is validated on every rank before anything heavy (numpy, numba,
 mpi4py) is imported: validation is deterministic, so every rank reaches the
@@ -123,6 +123,8 @@ def build_parser():
     s.set_defaults(func=_cmd_element)
     sub.add_parser("info", help="print versions of mpigran and its MPI/HDF5 stack",
                    description="print versions of mpigran and its MPI/HDF5 stack").set_defaults(func=_cmd_info)
+    from .viz.commands import add_commands     # summary, plot, movie (on a run folder)
+    add_commands(sub)
     return p
 
 

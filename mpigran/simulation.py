@@ -281,6 +281,9 @@ class Simulation:
         self.out.finish(self, summary, self.history)
         self.log.info(f"{status}: {self.step} steps, t = {self.t:.6g} s, wall {wall:.2f} s, "
                       f"{summary['particle_steps_per_s']:.3g} particle-steps/s")
+        if self.ctx.rank == 0:       # summary.json is rank 0's (outputs.finish): pictures, then the result
+            from .summary import end_of_run
+            end_of_run(self.out.run_dir, self.job, self.scene, self.log)
         return summary
 
     def _shear_rate(self, t):

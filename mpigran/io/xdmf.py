@@ -1,8 +1,9 @@
 """XDMF 2 index ``<run>/run.xdmf`` over all snapshot files, for ParaView.
 
 Serial (rank 0 only). One temporal collection; each snapshot is a Polyvertex
-grid whose geometry is the 3-component position (``x3`` in 2-D, where x
-holds (x, z), SPEC section 0; ``x`` in 3-D). Attributes reference datasets
+grid (one vertex cell per particle, connectivity = the ``id`` dataset) whose
+geometry is the 3-component position (``x3`` in 2-D, where x holds (x, z),
+SPEC section 0; ``x`` in 3-D). Attributes reference datasets
 by relative path ``snapshots/snap_XXXXXXXX.h5:/name``. The file is rewritten
 through a temporary name and ``os.replace`` so readers never see half of it.
 """
@@ -11,12 +12,14 @@ from __future__ import annotations
 import glob
 import os
 import re
+import shutil
 from xml.sax.saxutils import escape
 
 import h5py
 import numpy as np
 
 XDMF_NAME = "run.xdmf"
+PARAVIEW_SCRIPT = "run_paraview.py"      # beside run.xdmf: opens the run as a picture (paraview_view.py)
 _SNAP_RE = re.compile(r"^snap_(\d{8})\.h5$")
 
 
@@ -62,8 +65,12 @@ def grid_xml(entry, subdir="snapshots") -> str:
     rel = f"{subdir}/{entry['file']}"
     out = [f'   <Grid Name="step_{entry["step"]:08d}" GridType="Uniform">\n',
            f'    <Time Value="{entry["t"]!r}"/>\n',
-           f'    <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1"/>\n',
-           '    <Geometry GeometryType="XYZ">\n']
+           f'    <Topology TopologyType="Polyvertex" NumberOfElements="{n}" NodesPerElement="1">\n']
+    # Explicit connectivity: without it the Xdmf3 readers (ParaView's default for .xdmf) make
+    # 0 cells and the Surface/Points views draw nothing. Row = id, so `id` is the 0..N-1 list.
+    ishape, idt = entry["datasets"]["id"]
+    out.append(_data_item(f"{rel}:/id", ishape, idt, "     "))
+    out += ["    </Topology>\n", '    <Geometry GeometryType="XYZ">\n']
     gshape, gdt = entry["datasets"][entry["geometry"]]
     out.append(_data_item(f"{rel}:/{entry['geometry']}", gshape, gdt, "     "))
     out.append("    </Geometry>\n")
@@ -118,7 +125,18 @@ class XdmfIndex:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+        write_paraview_script(self.run_dir)
         return path
+
+
+def write_paraview_script(run_dir):
+    """Copy the ParaView view script beside run.xdmf once (through a temporary name)."""
+    dst = os.path.join(run_dir, PARAVIEW_SCRIPT)
+    if not os.path.exists(dst):
+        tmp = os.path.join(run_dir, "." + PARAVIEW_SCRIPT + ".tmp")
+        shutil.copyfile(os.path.join(os.path.dirname(os.path.abspath(__file__)), "paraview_view.py"), tmp)
+        os.replace(tmp, dst)
+    return dst
 
 
 def write_xdmf(run_dir) -> str:

@@ -214,6 +214,8 @@ SECTIONS = {
         "checkpoint_interval": Key("float", 0.0, "s", "[0, inf)", help="restart files; 0 = at end only"),
         "xdmf": Key("bool", True, help="write the XDMF index"),
         "plots": Key("bool", True, help="write PNG plots at the end"),
+        "pictures": Key("int", 0, "snapshots", "[0, inf)", help="gravity scenes: also a particle picture "
+                        "(speed) of every N-th snapshot in <run>/pictures/ at the end; 0 = only the final one"),
         "progress_interval": Key("float", 5.0, "s (wall)", "(0, inf)", help="progress line every this wall time"),
     },
     "parallel": {
