@@ -93,8 +93,12 @@ def build(xdmf, field="speed", t=None, size=(1200, 700)):
     Show(stamp, view)
     bounds = gd.GetBounds()
     c = [0.5 * (bounds[0] + bounds[1]), 0.5 * (bounds[2] + bounds[3]), 0.5 * (bounds[4] + bounds[5])]
-    if bounds[3] - bounds[2] < 1e-12 * max(1.0, bounds[1] - bounds[0]):   # 2-D: the x-z plane, face on
-        view.CameraFocalPoint, view.CameraPosition, view.CameraViewUp = c, [c[0], c[1] - 1.0, c[2]], [0, 0, 1]
+    flat = bounds[3] - bounds[2] < 1e-12 * max(1.0, bounds[1] - bounds[0])   # 2-D: the x-z plane
+    # z is up (gravity along -z): 2-D face on from -y; 3-D from the front, above and to the right
+    direction = [0.0, -1.0, 0.0] if flat else [0.5, -1.0, 0.6]
+    view.CameraFocalPoint, view.CameraViewUp = c, [0, 0, 1]
+    view.CameraPosition = [a + d for a, d in zip(c, direction)]
+    if flat:
         view.InteractionMode = "2D"
     ResetCamera(view)
     return view, out

@@ -23,7 +23,9 @@ def _check(run, n_snap, n, dim):
         topo = g.find("Topology")
         assert topo.get("TopologyType") == "Polyvertex" and int(topo.get("NumberOfElements")) == n
         assert g.find("Geometry").get("GeometryType") == "XYZ"
-        items = g.findall("Geometry/DataItem") + g.findall("Attribute/DataItem")
+        conn = topo.findall("DataItem")    # explicit connectivity: ParaView's Xdmf3 readers need it for cells
+        assert len(conn) == 1 and conn[0].text.strip().endswith(":/id") and conn[0].get("Dimensions") == str(n)
+        items = conn + g.findall("Geometry/DataItem") + g.findall("Attribute/DataItem")
         kinds = {a.get("Name"): a.get("AttributeType") for a in g.findall("Attribute")}
         assert kinds["sigma"] == "Tensor" and kinds["rho"] == "Scalar"
         assert kinds["v3" if dim == 2 else "v"] == "Vector"
