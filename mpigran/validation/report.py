@@ -146,7 +146,7 @@ def _result_lines(scene, records, res):
     return out or ["- (no completed series)"]
 
 
-def readme(scene, records, res, quick):
+def readme(scene, records, res, quick, picture=None):
     lines = [f"# Validation: {scene}", "", f"Setup: {SETUP_TEXT[scene]}", "",
              f"Metric: {METRIC_TEXT[scene]}", "",
              f"Mode: {'quick' if quick else 'full'}; reproduce with `scripts/validate {scene}"
@@ -179,4 +179,7 @@ def readme(scene, records, res, quick):
     lines += ["", "Result:", ""] + _result_lines(scene, records, res)
     lines += ["", "All results (results.json):", ""] + [f"- {k}: {fmt(v)}" for k, v in res.items()] + ["",
               "![work-precision](work_precision.png)", ""]
+    if picture:               # validation/pictures.py: the finest case's particles
+        lines += [f"Particles of the finest case, {picture['case']}, at t = {picture['t']:.4g} s, coloured by "
+                  f"{picture['field']} (`mpigran plot`):", "", f"![particles: {picture['case']}]({picture['file']})", ""]
     return "\n".join(lines)

@@ -207,7 +207,7 @@ def analyse(scene, records):
     return res
 
 
-def write_docs(scene, records, res, docs, quick):
+def write_docs(scene, records, res, docs, quick, root=None):
     from ..analysis.plotting import pyplot, write_csv
     d = os.path.join(docs, scene)
     os.makedirs(d, exist_ok=True)
@@ -217,8 +217,9 @@ def write_docs(scene, records, res, docs, quick):
     plt = pyplot()
     if plt is not None:
         report.plot(plt, scene, records, res, os.path.join(d, "work_precision.png"))
+    from .pictures import scene_picture
     with open(os.path.join(d, "README.md"), "w") as fh:
-        fh.write(report.readme(scene, records, res, quick))
+        fh.write(report.readme(scene, records, res, quick, scene_picture(scene, records, root, d)))
     with open(os.path.join(d, "records.json"), "w") as fh:   # the summary merges scenes from these
         json.dump({"records": records, "results": res}, fh, indent=1, default=str)
 
@@ -243,5 +244,5 @@ def study(scene, quick, root, docs, force=False, log=print, report_only=False, r
             f"wall={r.get('wall_time_s', 0):.1f}s{' (reused)' if r.get('resumed') else ''}")
         recs.append(r)
     res = analyse(scene, recs)
-    write_docs(scene, recs, res, docs, quick)
+    write_docs(scene, recs, res, docs, quick, root)
     return recs, res

@@ -27,6 +27,8 @@ def test_collapse_runout_converges(tmp_path):
     recs, res = study("collapse", True, str(tmp_path / "runs"), str(tmp_path / "docs"))
     print("collapse quick:", res)
     assert res["runout_change_two_finest"] < RUNOUT_CHANGE_MAX
+    # issue 20 item 5: the finest case's particles beside the plots
+    assert "![particles: dx0.004](particles.png)" in (tmp_path / "docs" / "collapse" / "README.md").read_text()
 
 
 def test_element_matches_reference(tmp_path):
