@@ -28,6 +28,7 @@ EVOLVED = {
     "v": ("dv", "v0"),
     "rho": ("drho", "rho0"),
     "sigma_h": ("dsigma_h", "sigma_h0"),
+    "igs": ("digs", "igs0"),          # intergranular strain, when the material has it
 }
 
 

@@ -172,9 +172,7 @@ class Simulation:
         self.halo.migrate(self.p)
         self.evaluate.timers.add("halo", t0)
         self._rebalance_if_needed()
-        reg = self.num["regularise_interval"]
-        if reg > 0 and self.scene.material == "granular" and self.scene.momentum \
-                and self.step % reg == 0:
+        if self.scene.material == "granular" and self.scene.momentum and self._filter_due(dt):
             self.n_mls_skipped = self.evaluate.regularise(self.p)
         bad = check_state(self.p, self.scene, self.job, self.step)
         self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
@@ -189,6 +187,18 @@ class Simulation:
             raise StabilityError(self._dt_floor_message())
         self._record()
         return flags[1]
+
+    def _filter_due(self, dt):
+        """MLS filter after this step? Every ``regularise_interval`` steps when that is > 0,
+        else each time t crosses a multiple of ``regularise_period`` x h / c (a fixed physical
+        period, so chi changes the time step only; a function of t, so restart-exact)."""
+        every = self.num["regularise_interval"]
+        if every > 0:
+            return self.step % every == 0
+        period = self.num["regularise_period"] * self.scene.h / self.num["c"]
+        if period <= 0:
+            return False
+        return math.floor(self.t / period + 1e-9) > math.floor((self.t - dt) / period + 1e-9)
 
     def _fastest(self):
         from .physics.stage_kernels import fastest_granular

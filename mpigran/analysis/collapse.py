@@ -10,6 +10,7 @@ import numpy as np
 from .plotting import pyplot, write_csv
 
 REST_FRACTION = 0.01      # at rest: kinetic energy below 1 % of its peak
+REST_FROM = 0.6           # s: the pile is at rest by then (paper 5.2: final state in about 0.5 s)
 
 
 def read_history(run_dir):
@@ -68,6 +69,12 @@ def analyse(run_dir, job):
         late = t > t_rest
         out["creep_max_speed_after_rest"] = float(vmax[late].max()) if late.any() else 0.0
         out["max_speed_at_end"] = float(vmax[-1])
+    # at rest means at rest (docs/rest_state.md): from REST_FROM on, nothing may creep
+    from .rest import rest_figures, rest_series
+    if times[-1] > REST_FROM:
+        out.update(rest_figures(rest_series(run, mat), REST_FROM))
+        i0 = int(np.searchsorted(times, REST_FROM - 1e-9))
+        out["runout_change_after_rest_from_m"] = runouts[-1] - runouts[i0]
     tracked = _tracked(run, times, mat, dx, W, H)
     out["dynamic_share_tracked"] = {k: float(np.nanmax(v["share"])) for k, v in tracked.items()}
     write_csv(os.path.join(run_dir, "runout.csv"), ["t", "runout", "height_at_wall"],

@@ -160,6 +160,15 @@ MATERIAL_GRANULAR = {
     "gasified_trace": Key("float", 10.0, "Pa", "[0, inf)",
                           help="isotropic sigma_v dropped where tr D > 0 and |tr sigma_h| < this (SPEC 3.2)"),
     "bagnold": Key("bool", True, help="include the collisional (Bagnold) stress"),
+    # Intergranular strain (Niemunis & Herle 1997; docs/rest_state.md): an elastic range
+    # for strain cycles smaller than igs_R, so resting bodies do not ratchet. Off: eq. 3 as is.
+    "intergranular_strain": Key("bool", False,
+                                help="intergranular-strain extension of eq. 3 (docs/rest_state.md)"),
+    "igs_R": Key("float", 1e-4, "", "(0, 1)", help="size of the elastic range (strain)"),
+    "igs_m_R": Key("float", 5.0, "", "[1, inf)", help="stiffness multiplier after a 180 deg strain reversal"),
+    "igs_m_T": Key("float", 2.0, "", "[1, inf)", help="stiffness multiplier after a 90 deg change of direction"),
+    "igs_beta_r": Key("float", 0.5, "", "(0, inf)", help="exponent of the intergranular-strain evolution"),
+    "igs_chi": Key("float", 6.0, "", "(0, inf)", help="exponent of the stiffness interpolation rho^chi"),
 }
 
 MATERIAL_ELASTIC = {
@@ -181,6 +190,9 @@ SECTIONS = {
         "c_from_state": Key("bool", True, help="raise c to the state's wave speed (SPEC 3.5)"),
         "alpha_av": Key("float", 0.01, "", "[0, inf)", help="Monaghan viscosity alpha (SPEC 2)"),
         "beta_av": Key("float", 0.0, "", "[0, inf)", help="Monaghan viscosity beta"),
+        "alpha_non_affine": Key("float", 0.0, "", "[0, inf)",
+                                help="a second Monaghan Pi_ij on the velocity minus its linear part "
+                                     "(damps particle-scale noise, not smooth flow; docs/rest_state.md)"),
         "renormalise": Key("bool", True, help="corrected kernel gradient (SPEC 2.2)"),
         "renorm_det_min": Key("float", 0.1, "", "[0, inf)", help="fallback where det A_i < this"),
         "renorm_cond_max": Key("float", 1e3, "", "[1, inf)", help="fallback where cond A_i > this"),
@@ -190,8 +202,11 @@ SECTIONS = {
         "dgamma_max": Key("float", 1e-4, "", "(0, inf)", help="strain increment per step, imposed-velocity scenes"),
         "c_s": Key("float", 0.5, "", "(0, inf)", help="stress-ODE stability factor, imposed-velocity scenes"),
         "visc_C": Key("float", 0.125, "", "(0, inf)", help="viscous limit dt <= C h^2 / nu"),
-        "regularise_interval": Key("int", 100, "steps", "[0, inf)",
-                                   help="MLS stress filter every N steps; 0 = off (SPEC 2.3)"),
+        "regularise_period": Key("float", 100.0, "h/c", "[0, inf)",
+                                 help="MLS stress filter each time t crosses a multiple of this x h/c "
+                                      "(c = numerics.c); 0 = off (docs/numerics.md)"),
+        "regularise_interval": Key("int", 0, "steps", "[0, inf)",
+                                   help="if > 0: MLS filter every N steps instead of regularise_period"),
         "regularise_weight": Key("str", "hat", choices=("sph", "hat"),
                                  help="MLS filter weight: the Wendland kernel, or a linear hat (damps 2dx modes more)"),
         "regularise_cond_max": Key("float", 1e4, "", "(1, inf)",

@@ -218,6 +218,9 @@ def _consistency(chk, job):
             chk.fail("material", "e0", f"e0 = {mat['e0']!r} below e_min = {mat['e_min']!r}")
         if mat["e0"] > mat["e_max"]:
             chk.fail("material", "e0", f"e0 = {mat['e0']!r} above e_max = {mat['e_max']!r}")
+        if mat["intergranular_strain"] and mat["igs_m_R"] < mat["igs_m_T"]:
+            chk.fail("material", "igs_m_R", f"igs_m_R = {mat['igs_m_R']!r} below igs_m_T = {mat['igs_m_T']!r}: "
+                                            "a reversal must be at least as stiff as a 90 deg turn")
         if 3.0 * mat["p_seed"] <= mat["p_tol"]:
             chk.fail("material", "p_seed", f"3*p_seed = {3.0 * mat['p_seed']:.6g} Pa <= p_tol = "
                                            f"{mat['p_tol']:g} Pa: the seed would be cut again (SPEC 3.5)")

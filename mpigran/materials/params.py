@@ -15,8 +15,9 @@ from . import presets
 
 (I_C1, I_C2, I_C3, I_C4, I_EMIN, I_P1, I_P2, I_P3, I_Q1, I_Q2, I_Q3,
  I_KV, I_TAN_AI, I_RHO_S, I_E0, I_P_TOL, I_P_SEED, I_EPS_CRT, I_E_MAX,
- I_GAS_TRACE, I_BAGNOLD) = range(21)
-NPARAM = 21
+ I_GAS_TRACE, I_BAGNOLD, I_IGS, I_IGS_R, I_IGS_MR, I_IGS_MT, I_IGS_BR,
+ I_IGS_CHI) = range(27)
+NPARAM = 27
 
 # Guard defaults (SPEC section 3.5 / 3.2); all are job inputs.
 DEFAULTS = dict(e0=0.9, p_tol=1.0, p_seed=1.0, eps_crt=1e-3, e_max=1.5,
@@ -43,6 +44,11 @@ def pack(material: dict) -> np.ndarray:
                      (I_P_SEED, "p_seed"), (I_EPS_CRT, "eps_crt"),
                      (I_E_MAX, "e_max"), (I_GAS_TRACE, "gasified_trace")):
         prm[idx] = float(m[key])
+    if m.get("intergranular_strain", False):      # materials/intergranular.py
+        prm[I_IGS] = 1.0
+        for idx, key in ((I_IGS_R, "igs_R"), (I_IGS_MR, "igs_m_R"), (I_IGS_MT, "igs_m_T"),
+                         (I_IGS_BR, "igs_beta_r"), (I_IGS_CHI, "igs_chi")):
+            prm[idx] = float(m[key])
     prm[I_TAN_AI] = math.tan(float(m["alpha_i"]))
     prm[I_BAGNOLD] = 1.0 if m["bagnold"] else 0.0
     return prm

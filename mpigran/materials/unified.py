@@ -10,10 +10,23 @@ import numpy as np
 from numba import njit
 
 from .bagnold import bagnold_stress
-from .hypoplastic import density_function, rate_given_ie, hypoplastic_rate, hypoplastic_rate_scratch
-from .params import (I_BAGNOLD, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
+from .hypoplastic import density_function, rate_given_ie, hypoplastic_rate_scratch
+from .intergranular import igs_rate_scratch
+from .params import (I_BAGNOLD, I_IGS, I_IGS_MR, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
                      I_RHO_S, I_TAN_AI)
 from .voigt import from_33, to_33
+
+
+@njit(cache=True, fastmath=False)
+def _total_stress(sigma_h_p, l_p, prm, t33, v33, out_sigma_p):
+    """sigma = sigma_h + sigma_v(D) of one particle (t33 holds sigma_h as 3x3 and is overwritten)."""
+    if prm[I_BAGNOLD] != 0.0:
+        tr_h = sigma_h_p[0] + sigma_h_p[1] + sigma_h_p[2]
+        bagnold_stress(l_p, prm[I_KV], prm[I_TAN_AI], tr_h, prm[I_GAS_TRACE], v33)
+        for i in range(3):
+            for j in range(3):
+                t33[i, j] += v33[i, j]
+    from_33(t33, out_sigma_p)
 
 
 @njit(cache=True, fastmath=False)
@@ -23,19 +36,32 @@ def constitutive_update(sigma_h, l, rho, rho_s, prm, out_dsig_h, out_sigma):
     r33 = np.empty((3, 3))
     v33 = np.empty((3, 3))
     d, w, ts = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))   # scratch, once per call
-    bag = prm[I_BAGNOLD] != 0.0
     for p in range(sigma_h.shape[0]):
         e = rho_s / rho[p] - 1.0                      # SPEC 3.4
         to_33(sigma_h[p], t33)
         hypoplastic_rate_scratch(t33, l[p], e, prm, r33, d, w, ts)
         from_33(r33, out_dsig_h[p])
-        if bag:
-            tr_h = sigma_h[p, 0] + sigma_h[p, 1] + sigma_h[p, 2]
-            bagnold_stress(l[p], prm[I_KV], prm[I_TAN_AI], tr_h, prm[I_GAS_TRACE], v33)
-            for i in range(3):
-                for j in range(3):
-                    t33[i, j] += v33[i, j]
-        from_33(t33, out_sigma[p])
+        _total_stress(sigma_h[p], l[p], prm, t33, v33, out_sigma[p])
+
+
+@njit(cache=True, fastmath=False)
+def constitutive_update_igs(sigma_h, igs, l, rho, rho_s, prm, out_dsig_h, out_digs, out_sigma):
+    """constitutive_update with the intergranular strain igs [n,6] (materials/intergranular.py):
+    also its rate out_digs [n,6] (1/s)."""
+    t33 = np.empty((3, 3))
+    h33 = np.empty((3, 3))
+    r33 = np.empty((3, 3))
+    rh33 = np.empty((3, 3))
+    v33 = np.empty((3, 3))
+    d, w, ts = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    for p in range(sigma_h.shape[0]):
+        e = rho_s / rho[p] - 1.0
+        to_33(sigma_h[p], t33)
+        to_33(igs[p], h33)
+        igs_rate_scratch(t33, l[p], e, prm, h33, r33, rh33, d, w, ts)
+        from_33(r33, out_dsig_h[p])
+        from_33(rh33, out_digs[p])
+        _total_stress(sigma_h[p], l[p], prm, t33, v33, out_sigma[p])
 
 
 @njit(cache=True, fastmath=False)
@@ -106,4 +132,7 @@ def p_wave_speed_bound(sigma_h, rho, prm):
             X = c1 * tr_t + c2 * t[a, a] * t[a, a] / tr_t
             Y = i_e * (c3 * tt + c4 * tsts) / tr_t
             c2max = max(c2max, (abs(X) + abs(Y)) / rho[p])
+    if prm[I_IGS] != 0.0:
+        # intergranular strain: after a reversal the tangent is m_R L (materials/intergranular.py)
+        c2max *= max(prm[I_IGS_MR], 1.0)
     return math.sqrt(c2max)

@@ -52,11 +52,20 @@ class GranularStage:
         self.rho_min = mat["rho_s"] / (1.0 + mat["e_max"])
         self.rho_max = mat["rho_s"] / (1.0 + mat["e_min"])
         self.counts = {"tension_cutoff": 0, "cap_e_max": 0, "cap_e_min": 0}
+        self.igs = bool(mat.get("intergranular_strain", False))
+        if self.igs:
+            self.counts["igs_clipped"] = 0
 
     def update(self, p):
-        from ..materials.unified import constitutive_update
-        constitutive_update(p.owned("sigma_h"), p.owned("L"), p.owned("rho"), self.rho_s,
-                            self.prm, p.owned("dsigma_h"), p.owned("sigma"))
+        if self.igs:
+            from ..materials.unified import constitutive_update_igs
+            constitutive_update_igs(p.owned("sigma_h"), p.owned("igs"), p.owned("L"), p.owned("rho"),
+                                    self.rho_s, self.prm, p.owned("dsigma_h"), p.owned("digs"),
+                                    p.owned("sigma"))
+        else:
+            from ..materials.unified import constitutive_update
+            constitutive_update(p.owned("sigma_h"), p.owned("L"), p.owned("rho"), self.rho_s,
+                                self.prm, p.owned("dsigma_h"), p.owned("sigma"))
         # sigma_v of this evaluation, so that after the update the total stress can be
         # rebuilt from the new sigma_h (outputs then show sigma at t^{n+1}, not mid-step)
         from .stage_kernels import viscous_part
@@ -78,6 +87,9 @@ class GranularStage:
             sv if rebuild else p.owned("sigma_h"), p.owned("kind"), p.owned("sigma"), rebuild)
         self.counts["cap_e_max"] += int(n_lo)
         self.counts["cap_e_min"] += int(n_hi)
+        if self.igs:
+            from ..materials.intergranular import clip_intergranular
+            self.counts["igs_clipped"] += int(clip_intergranular(p.owned("igs"), self.mat["igs_R"]))
 
     def wave_speed(self, p):
         from ..materials.unified import p_wave_speed_bound

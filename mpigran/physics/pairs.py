@@ -277,6 +277,18 @@ def _viscosity(vx, r2, rho_i, rho_j, c, h, alpha, beta, eps_h2):
     return (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho_i + rho_j))
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _non_affine_2d(vx, d0, d1, L, i, j):
+    """vx - 1/2 x_ij.(L_i + L_j) x_ij in the (x, z) plane (L embedded 3x3: axes 0, 2).
+
+    The non-affine part of the pair's normal velocity: zero for any linear velocity
+    field (uniform shear, compaction, rotation), so smooth flow does not feel the
+    viscosity built on it; particle-scale noise (zig-zag, near-wall modes) does.
+    """
+    return vx - 0.5 * (d0 * d0 * (L[i, 0, 0] + L[j, 0, 0]) + d1 * d1 * (L[i, 2, 2] + L[j, 2, 2])
+                       + d0 * d1 * (L[i, 0, 2] + L[j, 0, 2] + L[i, 2, 0] + L[j, 2, 0]))
+
+
 @njit(cache=True, fastmath=False)
 def _inv_rho2(rho):
     out = np.empty(rho.shape[0])         # 1/rho^2 once per row, not per pair
@@ -286,7 +298,7 @@ def _inv_rho2(rho):
 
 
 @njit(cache=True, fastmath=False)
-def _momentum_2d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_owned, dv):
+def _momentum_2d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_owned, L, alpha_na, dv):
     # 2-D plane strain: (x, z) components use sigma_xx, sigma_xz, sigma_zz
     # (Voigt 0, 4, 2). Row i's sum stays in registers while pi repeats.
     dv[:] = 0.0
@@ -319,6 +331,9 @@ def _momentum_2d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_o
         gz = f * d1
         vx = (v[i, 0] - v[j, 0]) * d0 + (v[i, 1] - v[j, 1]) * d1
         pij = _viscosity(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
+        if L.shape[0] > 0:
+            pij += _viscosity(_non_affine_2d(vx, d0, d1, L, i, j), r2, rho[i], rho[j], c, h,
+                              alpha_na, 0.0, eps_h2)
         rj2 = inv_r2[j]
         txx = sxx + sigma[j, 0] * rj2 - pij
         txz = sxz + sigma[j, 4] * rj2
@@ -334,7 +349,7 @@ def _momentum_2d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_o
 
 
 @njit(cache=True, fastmath=False)
-def _momentum_3d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_owned, vidx, dv):
+def _momentum_3d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_owned, vidx, L, alpha_na, dv):
     dv[:] = 0.0
     eps_h2 = 0.01 * h * h
     inv_r2 = _inv_rho2(rho)
@@ -350,10 +365,15 @@ def _momentum_3d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_o
             g[a] = da
             r2 += da * da
             vx += (v[i, a] - v[j, a]) * da
+        pij = _viscosity(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
+        if L.shape[0] > 0:
+            for a in range(3):              # minus the affine part 1/2 x_ij.(L_i + L_j) x_ij
+                for b in range(3):
+                    vx -= 0.5 * g[a] * g[b] * (L[i, a, b] + L[j, a, b])
+            pij += _viscosity(vx, r2, rho[i], rho[j], c, h, alpha_na, 0.0, eps_h2)
         f = _grad_factor(r2, inv_h, fac)
         for a in range(3):
             g[a] *= f
-        pij = _viscosity(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
         ri2 = inv_r2[i]
         rj2 = inv_r2[j]
         for a in range(3):
@@ -368,7 +388,7 @@ def _momentum_3d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_o
                 dv[j, a] -= m[i] * fa
 
 
-def momentum(pi, pj, x, v, m, rho, sigma_voigt, c, h, alpha, beta, n_owned, dv):
+def momentum(pi, pj, x, v, m, rho, sigma_voigt, c, h, alpha, beta, n_owned, dv, L=None, alpha_na=0.0):
     """Acceleration dv [n_owned, dim] of eq. 21 without gravity (added by the caller).
 
     Uses the uncorrected antisymmetric gradient (computed per pair from x
@@ -377,12 +397,19 @@ def momentum(pi, pj, x, v, m, rho, sigma_voigt, c, h, alpha, beta, n_owned, dv):
     ghost rows), Pa, tension positive; c the numerical sound speed (m/s) in
     Pi_ij; alpha, beta the Monaghan coefficients (Pi_ij = (-alpha c mu_ij +
     beta mu_ij^2)/rho_bar, mu_ij carrying the h). In 2-D only sigma_xx,
-    sigma_xz, sigma_zz enter. dv is zeroed inside.
+    sigma_xz, sigma_zz enter. dv is zeroed inside. With L [row, 3, 3] (owned
+    and ghost rows) a second Pi_ij with alpha_na acts on the non-affine normal
+    velocity (``_non_affine_2d``; docs/rest_state.md).
     """
     dim = x.shape[1]
     inv_h, fac = kernel_constants(float(h), dim)
     args = (float(c), float(h), float(alpha), float(beta), inv_h, fac, int(n_owned))
+    if L is None:
+        L = _NO_L
     if dim == 2:
-        _momentum_2d(pi, pj, x, v, m, rho, sigma_voigt, *args, dv)
+        _momentum_2d(pi, pj, x, v, m, rho, sigma_voigt, *args, L, float(alpha_na), dv)
     else:
-        _momentum_3d(pi, pj, x, v, m, rho, sigma_voigt, *args, _VOIGT_OF, dv)
+        _momentum_3d(pi, pj, x, v, m, rho, sigma_voigt, *args, _VOIGT_OF, L, float(alpha_na), dv)
+
+
+_NO_L = np.zeros((0, 3, 3))      # momentum(): the standard Monaghan Pi_ij only

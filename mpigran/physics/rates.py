@@ -155,7 +155,8 @@ class RateEvaluator:
         t0 = tm.add("constitutive", t0)
         if not sc.momentum:
             return
-        self.halo.refresh(p, ["sigma"])
+        recon = self.num["alpha_non_affine"] > 0
+        self.halo.refresh(p, ["sigma", "L"] if recon else ["sigma"])
         t0 = tm.add("halo", t0)
         if self.walls is not None:
             g_minus_a = self._g_minus_a(p, t)
@@ -165,7 +166,8 @@ class RateEvaluator:
             t0 = tm.add("halo", t0)
         dv = p.owned("dv")
         momentum(pi, pj, p.x, p.v, p.m, p.rho, p.sigma, self.num["c"], self.h,
-                 self.num["alpha_av"], self.num["beta_av"], n, dv)
+                 self.num["alpha_av"], self.num["beta_av"], n, dv, p.L if recon else None,
+                 self.num["alpha_non_affine"])
         t0 = tm.add("rates", t0)
         if self.walls is not None and self.num["wall_repulsion"]:
             wl = self.walls

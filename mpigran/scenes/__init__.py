@@ -25,6 +25,11 @@ def setup_scene(job):
         raise SceneError(f"[scene] kind '{kind}' is declared but has no implementation yet "
                          f"(implemented: {', '.join(sorted(SCENES))})")
     try:
-        return importlib.import_module(SCENES[kind]).setup(job)
+        scene = importlib.import_module(SCENES[kind]).setup(job)
     except (ValueError, NotImplementedError) as exc:
         raise SceneError(str(exc)) from None
+    if scene.material == "granular" and job["material"].get("intergranular_strain", False):
+        # one more evolved state per particle (materials/intergranular.py), zero at the start
+        scene.fields = [*scene.fields, "igs", "digs", "igs0"]
+        scene.evolved = [*scene.evolved, "igs"]
+    return scene

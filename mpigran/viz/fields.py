@@ -49,8 +49,8 @@ FIELDS = {
     "speed": Field("speed |v|", "m/s", ("v",), _speed),
     "pressure": Field("pressure p", "Pa", ("p",), lambda s, job: s["p"].astype(np.float64)),
     "void_ratio": Field("void ratio e", "-", ("e",), lambda s, job: s["e"].astype(np.float64)),
-    "eta": Field("equivalent viscosity eta = 2 k_v sqrt(J2)", "Pa s", ("L",), _eta, log=True),
-    "dynamic_share": Field("dynamic share sigma_v,zz / sigma_zz", "-", ("sigma", "sigma_h"), _dynamic_share),
+    "eta": Field("equivalent viscosity η", "Pa s", ("L",), _eta, log=True),       # 2 k_v sqrt(J2(D))
+    "dynamic_share": Field("dynamic share σ_v,zz / σ_zz", "-", ("sigma", "sigma_h"), _dynamic_share),
 }
 ALIASES = {"p": "pressure", "e": "void_ratio", "viscosity": "eta", "share": "dynamic_share", "v": "speed"}
 

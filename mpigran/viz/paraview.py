@@ -19,7 +19,8 @@ def pvbatch_command():
     if exe is None:
         return None
     if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
-        return ["xvfb-run", "-a", exe]
+        # -a alone starts its search at :99 and races with concurrent xvfb-runs: start elsewhere
+        return ["xvfb-run", "-a", "-n", str(100 + os.getpid() % 5000), exe]
     return [exe]
 
 

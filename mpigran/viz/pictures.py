@@ -154,18 +154,25 @@ class Picture:
         import matplotlib
         self.frames, self.norm, self.prefix = frames, norm, title_prefix
         (x0, x1), (y0, y1) = limits
+        # Axes box of the data's aspect ratio (equal axes) and a colour bar of its height, placed
+        # by hand: an automatic layout leaves the bar taller than a flat (collapse) body.
         aspect = (y1 - y0) / max(x1 - x0, 1e-300)
-        height = min(max(6.4 * aspect + 1.2, 2.6), 9.0)
-        self.fig, self.ax = plt.subplots(figsize=(width_in, height), constrained_layout=True)
+        left, right, bottom, top = 0.75, 1.45, 0.5, 0.35          # margins (in): labels, bar, title
+        aw = width_in - left - right
+        ah = min(aw * aspect, 7.0)
+        aw = ah / aspect
+        fw, fh = left + aw + right, bottom + ah + top
+        self.fig = plt.figure(figsize=(fw, fh))
+        self.ax = self.fig.add_axes([left / fw, bottom / fh, aw / fw, ah / fh])
+        cax = self.fig.add_axes([(left + aw + 0.12) / fw, bottom / fh, 0.16 / fw, ah / fh])
         self.ax.set_xlim(x0, x1); self.ax.set_ylim(y0, y1)
-        self.ax.set_aspect("equal")
+        self.ax.set_aspect("equal", adjustable="box")
         self.ax.set_xlabel(frames.labels[0]); self.ax.set_ylabel(frames.labels[1])
         # undefined values (e.g. the share where sigma_zz = 0) drawn white
         self.cmap = matplotlib.colormaps[cmap].with_extremes(bad="white")
         f = frames.field
         sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=self.cmap)
-        self.cbar = self.fig.colorbar(sm, ax=self.ax, shrink=0.9, pad=0.01,
-                                      label=f"{f.label} ({f.unit})" if f.unit != "-" else f.label)
+        self.cbar = self.fig.colorbar(sm, cax=cax, label=f"{f.label} ({f.unit})" if f.unit != "-" else f.label)
         self.artists = []
 
     def draw(self, fr):

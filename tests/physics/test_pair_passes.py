@@ -286,3 +286,31 @@ def test_renormalise_thresholds_and_inverse(dim):
         f1 = np.zeros(1, np.int8)
         renormalise(Ac[None], 1e-12, COND_MAX, np.empty((1, dim, dim)), f1)
         assert f1[0] == (np.linalg.cond(Ac) > COND_MAX)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_non_affine_viscosity_ignores_linear_flow(dim):
+    # docs/rest_state.md: the second Pi_ij acts on v_ij - 1/2 (L_i + L_j) x_ij only
+    rng = np.random.default_rng(7)
+    x = block(dim, 10 if dim == 2 else 6, 0.2, rng)
+    n = len(x)
+    m = np.full(n, DX**dim * 1000)
+    rho = np.full(n, 1000.0)
+    sig = rng.normal(size=(n, 6)) * 1e3
+    G = rng.normal(size=(dim, dim))                  # v = G x: shear, strain and rotation
+    v = x @ G.T
+    L = np.zeros((n, 3, 3))
+    L[np.ix_(range(n), AX[dim], AX[dim])] = G
+    pi, pj = find_pairs(x, n, 2 * H)
+    base, na = np.empty((n, dim)), np.empty((n, dim))
+    momentum(pi, pj, x, v, m, rho, sig, 20.0, H, 0.01, 0.0, n, base)
+    momentum(pi, pj, x, v, m, rho, sig, 20.0, H, 0.01, 0.0, n, na, L=L, alpha_na=5.0)
+    assert np.abs(na - base).max() < 1e-10 * np.abs(base).max()
+    # a noisy velocity is damped: the extra force opposes the noise and conserves momentum
+    v2 = v + rng.normal(size=v.shape) * 1e-2
+    momentum(pi, pj, x, v2, m, rho, sig, 20.0, H, 0.01, 0.0, n, base)
+    momentum(pi, pj, x, v2, m, rho, sig, 20.0, H, 0.01, 0.0, n, na, L=L, alpha_na=5.0)
+    extra = na - base
+    assert np.abs(extra).max() > 1e-3 * np.abs(base).max()
+    assert np.abs((m[:, None] * extra).sum(0)).max() < 1e-12 * np.abs(m[:, None] * extra).sum()
+    assert (m[:, None] * extra * (v2 - v)).sum() < 0.0            # it removes noise energy

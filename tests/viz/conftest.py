@@ -30,7 +30,7 @@ def png_facts(path):
 
 def inside_axes(pixels, meta):
     x0, y0, x1, y1 = meta["axes_box_px"]
-    return pixels[y0 + 2:y1 - 2, x0 + 2:x1 - 2]     # inside the frame: the particles only
+    return pixels[y0 + 3:y1 - 3, x0 + 3:x1 - 3]     # inside the frame (rounded box: 3 px in)
 
 
 def pixel_variance(pixels):
