@@ -29,8 +29,9 @@ def _say(text, stream=None):
         print(text, file=stream or sys.stdout, flush=True)
 
 
-def _load(args):
-    """The resolved job, or None after printing the error (rank 0) ."""
+def _load(args, warn=True):
+    """The resolved job, or None after printing the error (rank 0). ``warn=False``: the run's
+    log header prints the warnings."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -38,50 +39,65 @@ def _load(args):
     except JobError as exc:
         _say(f"error: {exc}", sys.stderr)
         return None
-    for w in job["_warnings"]:
+    for w in job["_warnings"] if warn else ():
         _say(f"warning: {w}", sys.stderr)
     return job
 
 
 def _check_scene(job, args):
-    """Scene geometry checks (lattice fits, dimensions): the scene set-up builds no particles."""
+    """Scene geometry checks (lattice fits, dimensions): the scene set-up builds no particles.
+    Returns the scene, or None after printing the error."""
     from .scenes import SceneError, setup_scene
     try:
-        setup_scene(job)
+        return setup_scene(job)
     except SceneError as exc:
         _say(f"error: {args.job}: {exc}", sys.stderr)
-        return False
-    return True
+        return None
+
+
+def _memory_line(job, scene, args):
+    from .memory import describe, launcher_size
+    return describe(scene.n_global, args.np or launcher_size(), job["scene"]["dim"], job["scene"]["h_over_dx"])
 
 
 def _cmd_run(args):
-    job = _load(args)
-    if job is None or not _check_scene(job, args):
+    job = _load(args, warn=False)
+    if job is None or _check_scene(job, args) is None:
         return EXIT_JOB_ERROR
     from .simulation import run_job   # heavy (numba, mpi4py): only after the job is known good
-    run_job(job, restart=args.restart, quiet=args.quiet, log_file=args.log)
+    run_job(job, restart=args.restart, quiet=args.quiet, log_file=args.log, overwrite=args.overwrite)
     return 0
 
 
 def _cmd_check(args):
     job = _load(args)
-    if job is None or not _check_scene(job, args):
+    scene = None if job is None else _check_scene(job, args)
+    if scene is None:
         return EXIT_JOB_ERROR
-    _say(f"OK: {summary(job)}")
+    _say(f"OK: {summary(job)}\n  {_memory_line(job, scene, args)}")
     return 0
 
 
 def _cmd_show_job(args):
     job = _load(args)
-    if job is None:
+    scene = None if job is None else _check_scene(job, args)
+    if scene is None:
         return EXIT_JOB_ERROR
-    _say(dump_toml(job).rstrip("\n"))
+    _say(dump_toml(job).rstrip("\n") + f"\n\n# {_memory_line(job, scene, args)}")
     return 0
+
+
+ELEMENT_KINDS = ("simple_shear", "annular_shear")
 
 
 def _cmd_element(args):
     job = _load(args)
     if job is None:
+        return EXIT_JOB_ERROR
+    if job["scene"]["kind"] not in ELEMENT_KINDS or job["material"]["model"] == "elastic":
+        _say(f"error: {args.job}: mpigran element needs an element test ([scene] kind "
+             f"{' or '.join(map(repr, ELEMENT_KINDS))} with a hypoplastic material), got kind "
+             f"'{job['scene']['kind']}', model '{job['material']['model']}'", sys.stderr)
         return EXIT_JOB_ERROR
     from .element.driver import run_element
     out = run_element(job, args.csv)
@@ -113,11 +129,17 @@ def build_parser():
 
     s = with_job("run", "run a simulation (under mpirun for several ranks)")
     s.add_argument("--restart", metavar="FILE", help="continue from this checkpoint")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace the run already in output.path (its snapshots, checkpoints, summary)")
     s.add_argument("--quiet", action="store_true", help="no progress on the terminal")
     s.add_argument("--log", metavar="FILE", help="also write the log to FILE (rank 0)")
     s.set_defaults(func=_cmd_run)
-    with_job("check", "validate a job file; exit 0 if valid, 2 if not").set_defaults(func=_cmd_check)
-    with_job("show-job", "print the fully resolved job (SI, defaults filled)").set_defaults(func=_cmd_show_job)
+    for name, helptext, func in (("check", "validate a job file; exit 0 if valid, 2 if not", _cmd_check),
+                                 ("show-job", "print the fully resolved job (SI, defaults filled)", _cmd_show_job)):
+        s = with_job(name, helptext + "; with the particle count and memory per rank")
+        s.add_argument("--np", type=int, metavar="N",
+                       help="ranks for the memory estimate (default: the mpirun size, else 1)")
+        s.set_defaults(func=func)
     s = with_job("element", "run the stress-point (element test) driver on a job")
     s.add_argument("--csv", metavar="FILE", help="write the stress path to this CSV file")
     s.set_defaults(func=_cmd_element)

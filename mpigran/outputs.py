@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import time
 
 import numpy as np
 
@@ -15,6 +16,15 @@ from .particles import FIELDS
 
 # Fields carried by a checkpoint beside the evolved ones (all a restart needs).
 CHECKPOINT_EXTRA = ("id", "kind", "m", "x_ref", "v")
+# Summary counters that are totals over the run: a checkpoint carries them into a restart.
+_TOTALS = ("wall_time_s", "rebalances", "pair_searches", "guard_counts", "phase_seconds")
+
+
+def _add(a, b):
+    """Sum of two counter values: numbers, or dicts of numbers by key."""
+    if isinstance(a, dict):
+        return {k: a.get(k, 0) + b.get(k, 0) for k in dict.fromkeys([*a, *b])}
+    return a + b
 
 
 def derived_field(name, p, job, scene):
@@ -33,7 +43,8 @@ class OutputFields:
         self.job, self.scene, self.ctx = job, scene, ctx
         out = job["output"]
         self.run_dir = os.path.abspath(out["path"])
-        names = [f for f in dict.fromkeys([*out["fields"], *scene.needs_fields]) if f != "id"]
+        geometry = ["x"] if out["xdmf"] else []      # the XDMF index needs the positions
+        names = [f for f in dict.fromkeys([*out["fields"], *scene.needs_fields, *geometry]) if f != "id"]
         if scene.material == "elastic":
             names = [f for f in names if f != "e"]
         self.names = [f for f in names if f in ("e", "p") or f in FIELDS]
@@ -46,6 +57,8 @@ class OutputFields:
         self.next_ckpt = self.ckpt_interval if self.ckpt_interval > 0 else float("inf")
         self.log_bytes = []
         self.last_step = None
+        self.carried = None                  # run totals up to the restart checkpoint
+        self.clock0 = None                   # this session's stepping began (first snapshot, or restore)
 
     def write(self, sim, p):
         fields = {}
@@ -57,9 +70,15 @@ class OutputFields:
         self.last_step = sim.step
         sim.log.info(f"snapshot step {sim.step} t = {sim.t:.6g} s: {info['bytes'] / 1e6:.2f} MB "
                      f"in {info['seconds']:.3f} s ({info['bytes'] / 1e6 / max(info['seconds'], 1e-9):.1f} MB/s)")
+        if self.clock0 is None:
+            self.clock0 = time.perf_counter()
         if sim.t >= self.next_ckpt:
             self.checkpoint(sim)
             self.next_ckpt += self.ckpt_interval
+
+    def _totals(self, sim, session):
+        """Run totals: the carried ones plus this session's (rank 0's clock and timers)."""
+        return session if self.carried is None else {k: _add(self.carried[k], session[k]) for k in _TOTALS}
 
     # -- checkpoint / restart -------------------------------------------------
     def checkpoint(self, sim):
@@ -67,9 +86,14 @@ class OutputFields:
         p = sim.p
         names = [f for f in dict.fromkeys([*sim.fields, *CHECKPOINT_EXTRA]) if p.has(f)]
         fields = {f: p.owned(f) for f in names if f != "id"}
+        from .io.startup import fingerprint
+        now = sim._summary(time.perf_counter() - self.clock0, sim.n_global, "")   # collective
+        session = {k: now[k] for k in _TOTALS}
         state = {"t": sim.t, "step": sim.step, "dt": sim.dt, "dt0": sim.dt0, "gamma": sim.gamma,
                  "next_out": sim.next_out, "next_ckpt": self.next_ckpt,
-                 "events_done": len(sim.scene.events) - len(sim.events)}
+                 "events_done": len(sim.scene.events) - len(sim.events),
+                 "job": fingerprint(self.job),
+                 "totals": self.ctx.comm.bcast(self._totals(sim, session), root=0)}
         write_checkpoint(self.ctx.comm, self.run_dir, sim.step,
                          sim.t, sim.dt, p.owned("id"), fields,
                          decomposition=sim.decomp.to_dict(), state=state, keep=2)
@@ -85,6 +109,8 @@ class OutputFields:
         sim.t, sim.step, sim.dt, sim.gamma = st["t"], st["step"], st["dt"], st["gamma"]
         sim.events = sim.events[st["events_done"]:]
         self.next_ckpt = st["next_ckpt"]
+        self.carried = st.get("totals")      # None: a checkpoint of an older mpigran
+        self.clock0 = time.perf_counter()
         sim.restored = st
         # the time series before the checkpoint (history.csv of the interrupted run)
         hist = os.path.join(os.path.dirname(os.path.dirname(meta["file"])), "history.csv")
@@ -101,8 +127,11 @@ class OutputFields:
 
     # -- end of run -------------------------------------------------------------
     def finish(self, sim, summary, history):
+        """Write history.csv and summary.json (rank 0); returns the summary with run totals."""
+        summary = dict(summary, **self._totals(sim, {k: summary[k] for k in _TOTALS}))
+        summary["particle_steps_per_s"] = summary["particles"] * summary["steps"] / max(summary["wall_time_s"], 1e-9)
         if self.ctx.rank != 0:
-            return
+            return summary
         summary = dict(summary, snapshots=[{"step": s, "bytes": b, "seconds": t}
                                            for s, b, t in self.log_bytes])
         if history:
@@ -120,3 +149,4 @@ class OutputFields:
                 sim.log.warn(f"post-processing failed: {exc}")
         with open(os.path.join(self.run_dir, "summary.json"), "w") as fh:
             json.dump(summary, fh, indent=2, default=float)
+        return summary

@@ -123,8 +123,12 @@ class Simulation:
             dt = self.job["time"]["t_end"] / 100.0
         check_fixed_dt(self.num, dt)
         if self.num["dt"] > 0:
-            dt = self.num["dt"]
+            dt, rule = self.num["dt"], "numerics.dt (fixed)"
         self.dt_rule = rule
+        t_end = self.job["time"]["t_end"]
+        if not t_end + dt > t_end:     # 0, denormal or below t_end's resolution: t would never get there
+            raise StabilityError(f"time step {dt:.3g} s (rule: {rule}) at step {self.step} cannot "
+                                 f"advance t to t_end = {t_end:g} s")
         return dt, red[3:]
 
     # -- loop -----------------------------------------------------------------
@@ -141,8 +145,8 @@ class Simulation:
             self._evaluate(self.t)
             self.dt, _ = self._global_dt()
             self.dt0 = self.dt
+            self.next_out = self.t + job["output"]["interval"]   # before the write: its checkpoint resumes there
             self.out.write(self, self.p)
-            self.next_out = self.t + job["output"]["interval"]
         else:
             # Continue exactly: the checkpoint's dt, dt0 and output schedule.
             st = self.restored
@@ -257,8 +261,8 @@ class Simulation:
             n_now = self.reducer.global_count(self.p.n_owned)
             if n_now != self.n_global:
                 raise StabilityError(f"particle count changed: {n_now} != {self.n_global}")
-            self.out.write(self, self.p)
             self.next_out += out_dt * max(1, math.floor((self.t - self.next_out) / out_dt) + 1)
+            self.out.write(self, self.p)          # after: a checkpoint it takes resumes at the next output
 
     def run(self):
         job, log = self.job, self.log
@@ -287,8 +291,7 @@ class Simulation:
         if self.out.last_step != self.step:
             self.out.write(self, self.p)          # the final state is always written
         self.out.checkpoint(self)
-        summary = self._summary(wall, self.n_global, status)
-        self.out.finish(self, summary, self.history)
+        summary = self.out.finish(self, self._summary(wall, self.n_global, status), self.history)
         self.log.info(f"{status}: {self.step} steps, t = {self.t:.6g} s, wall {wall:.2f} s, "
                       f"{summary['particle_steps_per_s']:.3g} particle-steps/s")
         if self.ctx.rank == 0:       # summary.json is rank 0's (outputs.finish): pictures, then the result
@@ -331,7 +334,6 @@ class Simulation:
             "scene": self.scene.name, "status": status, "steps": self.step, "t": self.t,
             "dt_last": self.dt, "ranks": self.ctx.size, "particles": n_global,
             "wall_time_s": wall, "mpigran_version": __version__,
-            "particle_steps_per_s": n_global * self.step / max(wall, 1e-9),
             "renorm_fallback_last": int(self.reducer.sum(self.evaluate.n_fallback)),
             "rebalances": self.n_rebalances,
             "pair_searches": int(self.evaluate.n_builds),
@@ -343,23 +345,33 @@ class Simulation:
         }
 
 
-def run_job(job, restart=None, quiet=False, log_file=None):
-    """Entry point of ``mpigran run`` (every rank calls it)."""
+def run_job(job, restart=None, quiet=False, log_file=None, overwrite=False):
+    """Entry point of ``mpigran run`` (every rank calls it). None: a restart had nothing to do."""
+    from .io.startup import claim_run_folder
     from .log import Log
     from .parallel.context import ParallelContext
-    from .parallel.errors import abort_on_error
+    from .parallel.errors import EXIT_STOPPED, CollectiveError, abort_on_error
 
     ctx = ParallelContext.world()
     log = Log(ctx.rank, quiet=quiet, file=log_file)
     stopped = None
     with abort_on_error(ctx):
         try:
-            sim = Simulation(job, ctx, log)
-            if restart:
-                sim.out.restore(sim, restart)
-            return sim.run()
-        except StabilityError as e:
-            # Raised on every rank together (decided on reduced values): a clean stop.
+            with claim_run_folder(ctx, job, restart, overwrite, setup_scene(job).n_global) as folder:
+                for note in folder.notes:
+                    log.warn(note)
+                if folder.nothing_to_do:
+                    log.warn(folder.nothing_to_do)
+                    return None
+                sim = Simulation(job, ctx, log)
+                if restart:
+                    sim.out.restore(sim, restart)
+                return sim.run()
+        except (StabilityError, CollectiveError) as e:
+            # Raised on every rank together (decided on shared or reduced values): a clean stop.
             stopped = e
-    log.error(f"mpigran: run stopped: {stopped}")
-    raise SystemExit(3)
+    if isinstance(stopped, StabilityError):
+        log.error(f"mpigran: run stopped: {stopped}")
+        raise SystemExit(EXIT_STOPPED)
+    log.error(f"mpigran: {stopped}")
+    raise SystemExit(stopped.exit_status)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import glob
 import json
 import os
+import warnings
 
 import h5py
 import numpy as np
@@ -30,9 +31,14 @@ class Run:
 
     def __init__(self, files):
         recs = []
+        self.skipped = []                     # unreadable files (truncated, damaged), with the reason
         for p in files:
-            with h5py.File(p, "r", locking=False) as f:
-                recs.append((int(f.attrs["step"]), float(f.attrs["t"]), p))
+            try:
+                with h5py.File(p, "r", locking=False) as f:
+                    recs.append((int(f.attrs["step"]), float(f.attrs["t"]), p))
+            except (OSError, KeyError) as exc:    # one bad file must not hide the others
+                self.skipped.append((p, str(exc)))
+                warnings.warn(f"{p}: unreadable snapshot skipped ({exc})", stacklevel=3)
         recs.sort()
         self.files = [r[2] for r in recs]
         self.steps = np.array([r[0] for r in recs], dtype=np.int64)  # [snapshot]
@@ -51,12 +57,15 @@ class Run:
     def read(self, i, fields=None) -> Snapshot:
         """Snapshot i (negative counts from the end); ``fields`` limits what is read."""
         path = self.files[i]
-        with h5py.File(path, "r", locking=False) as f:
-            names = [k for k in f.keys() if isinstance(f[k], h5py.Dataset)]
-            if fields is not None:
-                names = [k for k in names if k in set(fields)]
-            data = {k: f[k][()] for k in names}
-            attrs = read_attrs(f)
+        try:
+            with h5py.File(path, "r", locking=False) as f:
+                names = [k for k in f.keys() if isinstance(f[k], h5py.Dataset)]
+                if fields is not None:
+                    names = [k for k in names if k in set(fields)]
+                data = {k: f[k][()] for k in names}
+                attrs = read_attrs(f)
+        except OSError as exc:
+            raise OSError(f"{path}: unreadable snapshot: {exc}") from None
         if isinstance(attrs.get("parameters"), str):
             attrs["parameters"] = json.loads(attrs["parameters"])
         return Snapshot(data, attrs)

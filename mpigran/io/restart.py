@@ -23,7 +23,7 @@ import h5py
 import numpy as np
 
 from .metadata import provenance, read_attrs, to_json, write_attrs
-from .snapshots import collective_dxpl, write_rows
+from .snapshots import collective_dxpl, require_space, row_bytes, write_rows
 
 CKPT_DIR = "checkpoints"
 LATEST = "latest"
@@ -82,6 +82,8 @@ def write_checkpoint(comm, path, step, t, dt, ids, fields: dict, local_order=Non
     comm.Barrier()
     final = os.path.join(cdir, checkpoint_name(step))
     tmp = os.path.join(cdir, "." + checkpoint_name(step) + ".tmp")
+    # id, owner, local_index per row beside the fields; rank_offsets
+    require_space(comm, final, n_glob * (20 + sum(row_bytes(s, d) for _, s, d in desc)) + 8 * (size + 1))
     dxpl = collective_dxpl()
     with h5py.File(tmp, "w", driver="mpio", comm=comm) as f:
         write_attrs(f, {"format": FORMAT, "format_version": FORMAT_VERSION,
@@ -89,8 +91,10 @@ def write_checkpoint(comm, path, step, t, dt, ids, fields: dict, local_order=Non
                         "n_particles": n_glob, **provenance(comm),
                         "state": to_json(state or {}),
                         "decomposition": to_json(decomposition or {})})
-        # Written identically by all ranks: small metadata datasets.
-        d = f.create_dataset("rank_offsets", data=offsets)
+        # rank 0's rows in a collective write like every dataset (no independent raw-data write)
+        d = f.create_dataset("rank_offsets", shape=offsets.shape, dtype=offsets.dtype)
+        mine = offsets if rank == 0 else offsets[:0]
+        write_rows(d, np.zeros(1, np.int64), np.array([len(mine)], np.int64), mine, dxpl)
         local = {"id": ids[order],
                  "owner": np.full(n_loc, rank, dtype=np.int32),
                  "local_index": np.arange(n_loc, dtype=np.int64)}

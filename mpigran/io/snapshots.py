@@ -24,6 +24,7 @@ import numpy as np
 from h5py import h5fd, h5p, h5s
 from mpi4py import MPI
 
+from ..parallel.errors import CollectiveError
 from ..particles import VOIGT
 from . import xdmf as _xdmf
 from .metadata import UNITS, provenance, write_attrs
@@ -31,6 +32,29 @@ from .metadata import UNITS, provenance, write_attrs
 SNAP_DIR = "snapshots"
 FORMAT = "mpigran-snapshot"
 FORMAT_VERSION = 1
+HEADROOM = 32 * 1024           # bytes beside the data: HDF5 metadata, attributes (the job text)
+
+
+class OutputError(CollectiveError):
+    """An output file cannot be written; raised on every rank together."""
+
+
+def require_space(comm, path, nbytes):
+    """Refuse, on every rank before the file exists, a file of ~nbytes its file system cannot take.
+
+    A write that fails half way (disk full) inside collective HDF5 calls can leave the ranks in
+    different calls for ever (a checkpoint did), so the space is checked first.
+    """
+    folder = os.path.dirname(path)
+    free = None
+    if comm.Get_rank() == 0:
+        st = os.statvfs(folder)
+        free = st.f_bavail * st.f_frsize
+    free = comm.bcast(free, root=0)
+    need = int(nbytes) + HEADROOM
+    if free < need:
+        raise OutputError(f"cannot write {path}: it needs about {need / 1e6:.3g} MB and {folder} has "
+                          f"{free / 1e6:.3g} MB free (the files written before are complete)")
 
 
 def snapshot_name(step: int) -> str:
@@ -65,6 +89,11 @@ def id_runs(sorted_ids):
     first = np.concatenate(([0], brk))
     last = np.concatenate((brk, [n]))
     return sorted_ids[first].astype(np.int64), (last - first).astype(np.int64)
+
+
+def row_bytes(shape, dtype):
+    """Bytes of one row of a dataset whose rows have this shape and dtype."""
+    return np.dtype(dtype).itemsize * int(np.prod(shape, dtype=np.int64))
 
 
 def collective_dxpl():
@@ -236,6 +265,8 @@ class SnapshotWriter:
         ref = comm.bcast((names, shapes, dtypes), root=0)
         if ref != (names, shapes, dtypes):
             raise ValueError(f"snapshot {step}: ranks disagree on fields/shapes/dtypes")
+        final = os.path.join(self.snap_dir, snapshot_name(step))
+        require_space(comm, final, self.n_global * sum(row_bytes(shapes[k], dtypes[k]) for k in names))
         if exchange:
             sorted_ids = ids[order]
             sid = to_id_blocks(comm, sorted_ids, [], self.n_global)[0]
@@ -248,7 +279,6 @@ class SnapshotWriter:
             for c in range(max(n_chunks, 1)):
                 sel = order[c * self.chunk_rows:(c + 1) * self.chunk_rows]
                 chunks.append((id_runs(ids[sel]), sel))
-        final = os.path.join(self.snap_dir, snapshot_name(step))
         tmp = os.path.join(self.snap_dir, "." + snapshot_name(step) + ".tmp")
         dxpl = collective_dxpl()
         with h5py.File(tmp, "w", driver="mpio", comm=comm) as f:

@@ -11,9 +11,12 @@ import copy
 import json
 import math
 import os
+import stat
 import tomllib
 
 from .validate import JobError, resolve
+
+MAX_JOB_BYTES = 2 ** 20
 
 
 def parse_set(item):
@@ -56,14 +59,18 @@ def load_job(path, sets=()):
     path = os.fspath(path)
     stem = os.path.splitext(os.path.basename(path))[0]
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):    # before open: a FIFO would block it
+            raise JobError(f"{path}: not a regular file (a job file is a TOML text file)")
         with open(path, "rb") as f:
-            raw = f.read()
+            raw = f.read(MAX_JOB_BYTES + 1)     # bounded: a job file is a few kB
     except FileNotFoundError:
         raise JobError(f"{path}: no such job file") from None
     except OSError as exc:
         raise JobError(f"{path}: cannot read job file: {exc.strerror}") from None
+    if len(raw) > MAX_JOB_BYTES:
+        raise JobError(f"{path}: larger than {MAX_JOB_BYTES // 2 ** 20} MiB: not a job file")
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")          # a UTF-8 byte-order mark (some editors) is not TOML
         d = tomllib.loads(text)
     except UnicodeDecodeError as exc:
         raise JobError(f"{path}: malformed TOML: not UTF-8 ({exc.reason} at byte {exc.start})") from None

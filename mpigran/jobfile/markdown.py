@@ -58,10 +58,16 @@ Every failure stops with a message naming the file, section, key and
 problem, e.g. `job.toml: [material] key 'c5': unknown key (did you mean 'c4'?)`,
 and `mpigran` exits with status 2 (on every MPI rank, printed once).
 Checked: unknown sections and keys (with a suggestion), wrong types (a TOML
-integer is accepted for a float), ranges and choices, missing required keys,
-malformed TOML (with line and column), a missing file, and consistency:
+integer is accepted for a float; every float must be finite), ranges and
+choices, missing required keys, malformed TOML (with line and column), a
+missing file, a path that is not a regular file or is over 1 MiB (a UTF-8
+byte-order mark is accepted), and consistency:
 
-- any scene length (unit m) smaller than `dx`;
+- any scene length (unit m) smaller than `dx`, or more than 1e9 `dx` (the
+  particle count itself is checked against the memory at `run`);
+- `g` whose gravity stress rho g L over the scene overflows when squared;
+- `output.interval` that overflows the output schedule (t_end + 2 x interval);
+- an empty `output.path`;
 - a periodic box length (`periodic` below) shorter than two kernel support
   radii, 2 * (2h) with h = h_over_dx * dx, or a particle meets its own image twice;
 - `wall_layers * dx` thinner than the kernel support 2h (SPEC 5);

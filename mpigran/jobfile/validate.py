@@ -14,6 +14,9 @@ from .schema import (DERIVED, REQUIRED, MATERIAL_BY_MODEL, MATERIAL_COMMON,
                      SECTION_ORDER, SECTIONS)
 
 PA_PER_KPA = 1e3   # 1/kPa -> 1/Pa: divide by 1e3 (SPEC 0; exact for decimal inputs, unlike * 1e-3)
+# Particle spacings per axis: beyond this, lattice counts and the id arithmetic lose meaning
+# long before memory runs out (the particle count itself is checked against memory at run).
+MAX_CELLS_PER_AXIS = 1e9
 
 
 class JobError(Exception):
@@ -72,8 +75,8 @@ class Checker:
             ok = isinstance(v, (int, float)) and not isinstance(v, bool)
             if ok:
                 v = float(v)
-                if math.isnan(v):
-                    self.fail(section, key, "nan is not allowed")
+                if not math.isfinite(v):
+                    self.fail(section, key, f"{v!r} is not allowed: every float must be finite")
         elif t == "int":
             ok = isinstance(v, int) and not isinstance(v, bool)
         elif t == "bool":
@@ -204,6 +207,9 @@ def _consistency(chk, job):
     for key, spec in table.items():
         if spec.unit == "m" and spec.range.startswith("(") and sc[key] < dx:
             chk.fail("scene", key, f"geometry smaller than one particle: {sc[key]:g} m < dx = {dx:g} m")
+        if spec.unit == "m" and sc[key] / dx > MAX_CELLS_PER_AXIS:
+            chk.fail("scene", key, f"{sc[key]:g} m is {sc[key] / dx:.3g} particle spacings dx = {dx:g} m: "
+                                   f"at most {MAX_CELLS_PER_AXIS:g} per axis")
         if spec.periodic and sc[key] < 4.0 * h:
             chk.fail("scene", key, f"periodic length {sc[key]:g} m shorter than two kernel "
                                    f"support radii 2*(2h) = {4.0 * h:.6g} m (h = h_over_dx*dx)")
@@ -224,6 +230,14 @@ def _consistency(chk, job):
         if 3.0 * mat["p_seed"] <= mat["p_tol"]:
             chk.fail("material", "p_seed", f"3*p_seed = {3.0 * mat['p_seed']:.6g} Pa <= p_tol = "
                                            f"{mat['p_tol']:g} Pa: the seed would be cut again (SPEC 3.5)")
+    rho = mat["rho"] if mat["model"] == "elastic" else mat["rho_s"] / (1.0 + mat["e0"])
+    size = max([sc[k] for k, spec in table.items() if spec.unit == "m"] + [dx])
+    stress = rho * sc["g"] * size
+    if not math.isfinite(stress * stress):   # the constitutive law squares the stress (tr T^2)
+        chk.fail("scene", "g", f"{sc['g']:g} m/s^2: the gravity stress rho g L = {rho:g} kg/m^3 x "
+                               f"{sc['g']:g} m/s^2 x {size:g} m = {stress:.3g} Pa overflows when squared")
+    if not math.isfinite(tm["t_end"] + 2.0 * out["interval"]):   # the run adds intervals past t_end
+        chk.fail("output", "interval", f"{out['interval']:g} s overflows the output schedule (t_end + 2 x interval)")
     if out["interval"] > tm["t_end"]:
         chk.warnings.append(f"{chk.name}: [output] key 'interval': {out['interval']!r} s > t_end = "
                             f"{tm['t_end']!r} s: only the initial and final states are written")
@@ -246,6 +260,8 @@ def _derive(chk, job, stem):
         sc["K0"] = 1.0 - math.sin(mat["phi"])
     if out["path"] is DERIVED:
         out["path"] = os.path.join("runs", stem)
+    elif not out["path"].strip():
+        chk.fail("output", "path", "empty: name the run folder (omit the key for runs/<job name>)")
     out["path"] = os.path.abspath(out["path"])
     if out["interval"] is DERIVED:
         out["interval"] = job["time"]["t_end"] / 20.0

@@ -10,6 +10,15 @@ import contextlib
 import sys
 import traceback
 
+# Exit status of `mpigran` (README "Exit status and failures").
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_STOPPED, EXIT_IO = 0, 1, 2, 3, 4
+
+
+class CollectiveError(Exception):
+    """Raised on every rank together (decided on one rank's finding shared by broadcast or a
+    reduction), so the run ends with one message and ``exit_status`` instead of an abort."""
+    exit_status = EXIT_IO
+
 
 def report_and_abort(ctx, exc: BaseException, code: int = 1):
     """Print exc with its traceback, every line prefixed by the rank; then Abort."""

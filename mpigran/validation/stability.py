@@ -51,7 +51,7 @@ def run_all(root, docs, log=print):
     rows = []
     for title, job, sets, ranks in CASES:
         out = os.path.join(root, "stability", title.split(":")[0].replace(" ", "_").replace("/", "")[:40])
-        cmd = mpirun_command(ranks) + [sys.executable, "-m", "mpigran", "run", job, "--quiet",
+        cmd = mpirun_command(ranks) + [sys.executable, "-m", "mpigran", "run", job, "--quiet", "--overwrite",
                                 "--set", f"output.path={out}"] + sum((["--set", s] for s in sets), [])
         try:
             r = subprocess.run(cmd, cwd=TOP, capture_output=True, text=True, timeout=900, env=dict(os.environ))

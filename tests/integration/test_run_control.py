@@ -67,13 +67,16 @@ def _ranks_of(mpirun_pid):
     return [int(p) for p in out.split()]
 
 
-@pytest.mark.parametrize("how", ["SIGUSR1 to mpirun", "SIGTERM to every rank"])
+@pytest.mark.parametrize("how", ["SIGUSR1 to mpirun", "SIGTERM to every rank",
+                                 "SIGTERM to the launcher scripts/run"])   # what a batch system sends
 def test_signal_checkpoints_and_exits_zero(tmp_path, how):
     out = tmp_path / "run"
-    cmd = ["mpirun", "--oversubscribe", "-n", "2", PY, "-m", "mpigran", "run", "jobs/elastic_pulse.toml",
-           "--set", f"output.path={out}", "--set", "time.t_end=100.0", "--set", "output.interval=0.002"]
+    sets = ["--set", f"output.path={out}", "--set", "time.t_end=100.0", "--set", "output.interval=0.002"]
+    cmd = ["mpirun", "--oversubscribe", "-n", "2", PY, "-m", "mpigran", "run", "jobs/elastic_pulse.toml", *sets]
     if os.geteuid() == 0:
         cmd.insert(1, "--allow-run-as-root")
+    if how.endswith("scripts/run"):
+        cmd = [os.path.join(ROOT, "scripts", "run"), "jobs/elastic_pulse.toml", "--np", "2", *sets]
     # env: a copy of os.environ, not the C-level environ (an in-process MPI_Init of
     # another test sets OMPI_* variables there that make a child mpirun fail).
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -88,6 +91,8 @@ def test_signal_checkpoints_and_exits_zero(tmp_path, how):
             time.sleep(0.2)
         if how.startswith("SIGUSR1"):
             proc.send_signal(signal.SIGUSR1)
+        elif how.endswith("scripts/run"):
+            proc.send_signal(signal.SIGTERM)
         else:
             for pid in _ranks_of(proc.pid):
                 os.kill(pid, signal.SIGTERM)
@@ -97,6 +102,7 @@ def test_signal_checkpoints_and_exits_zero(tmp_path, how):
             proc.kill()
     assert proc.returncode == 0, so + se
     assert "stopped by signal" in so
+    assert '"status": "stopped by signal' in (out / "summary.json").read_text()
     meta_files = glob.glob(str(out / "checkpoints" / "ckpt_*.h5"))
     assert meta_files
     with h5py.File(sorted(meta_files)[-1], "r") as f:

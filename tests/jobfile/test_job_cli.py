@@ -89,7 +89,7 @@ def test_run_calls_run_job(good, monkeypatch, tmp_path):
     assert rc == 0 and len(calls) == 1
     job, kw = calls[0]
     assert job["time"]["t_end"] == 0.1 and job["_source"]["name"] == "col"
-    assert kw == {"restart": "ck.h5", "quiet": True, "log_file": str(tmp_path / "x.log")}
+    assert kw == {"restart": "ck.h5", "quiet": True, "log_file": str(tmp_path / "x.log"), "overwrite": False}
 
 
 def test_element_calls_driver(good, monkeypatch, capsys):
@@ -102,8 +102,8 @@ def test_element_calls_driver(good, monkeypatch, capsys):
 
     fake.run_element = run_element
     monkeypatch.setitem(sys.modules, "mpigran.element.driver", fake)
-    assert cli.main(["element", str(good), "--csv", "out.csv"]) == 0
-    assert calls == [("column", "out.csv")]
+    assert cli.main(["element", str(ROOT / "jobs" / "simple_shear_e0890.toml"), "--csv", "out.csv"]) == 0
+    assert calls == [("simple_shear", "out.csv")]
     out = capsys.readouterr().out
     assert "peak_sigma_xz = 15950.1" in out and "gasified = False" in out and "result" not in out
 
