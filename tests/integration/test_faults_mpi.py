@@ -55,7 +55,7 @@ def test_full_disk_at_a_checkpoint_stops_every_rank_with_one_message(tmp_path):
         assert list(run.steps) == [0, 5] and run[-1]["x"].shape[0] == 600
         assert not glob.glob(str(out / "checkpoints" / "*.tmp"))
     finally:
-        subprocess.run(["umount", str(disk)])
+        subprocess.run(["umount", "-l", str(disk)])   # lazy: also when a hung rank holds a file
 
 
 def test_two_runs_started_at_once_into_one_folder(tmp_path):

@@ -183,7 +183,7 @@ def test_io_fault_read_only_folder(tmp_path):
         res = _cli("run", QUICK, "--quiet", "--set", f"output.path={ro / 'r'}", "--set", "time.max_steps=2")
         _one_error(res, 4, str(ro / "r"), "Read-only file system")
     finally:
-        subprocess.run(["umount", str(ro)])
+        subprocess.run(["umount", "-l", str(ro)])
 
 
 def test_open_run_skips_a_truncated_snapshot(tmp_path):
