@@ -5,10 +5,8 @@ from __future__ import annotations
 import os
 import shutil
 
-import numpy as np
-
 from .fields import PlotError
-from .pictures import Frames, Picture, make_norm, title_prefix, value_range, view_limits
+from .pictures import Frames, open_picture
 
 
 def _writer(out, fps):
@@ -32,19 +30,9 @@ def make_movie(run_dir, out=None, field_name="speed", every=1, fps=10, slice_=No
         raise PlotError(f"--every {every}: must be at least 1")
     frames = Frames(run, field_name, slice_)
     idx = list(range(0, len(run), every))
-    if idx and idx[-1] != len(run) - 1:
+    if idx[-1] != len(run) - 1:
         idx.append(len(run) - 1)                  # the final state is always the last frame
-    if not idx:
-        raise PlotError("the run has no complete snapshot")
-    ranges, boxes = [], []
-    for i in idx:
-        fr = frames(i)
-        ranges.append(value_range([fr], frames.field.log))
-        boxes.append(view_limits([fr], frames.dx))
-    lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
-    b = np.array([[x0, x1, y0, y1] for (x0, x1), (y0, y1) in boxes])
-    limits = ((b[:, 0].min(), b[:, 1].max()), (b[:, 2].min(), b[:, 3].max()))
-    pic = Picture(frames, limits, make_norm(lo, hi, frames.field.log), title_prefix(frames))
+    pic, (lo, hi) = open_picture(frames, idx)
     if out is None:
         base = run_dir if os.path.isdir(run_dir) else os.path.dirname(run_dir)
         out = os.path.join(base, f"movie_{frames.name}.mp4")

@@ -24,17 +24,26 @@ def pvbatch_command():
     return [exe]
 
 
+def run_pvbatch(args, timeout=300, attempts=3):
+    """pvbatch ARGS (under xvfb-run without a display). A loaded machine sometimes hands pvbatch
+    an Xvfb that is not accepting connections yet ("bad X server connection"): try again."""
+    for _ in range(attempts):
+        res = subprocess.run(pvbatch_command() + [*map(str, args)], capture_output=True, text=True,
+                             timeout=timeout)
+        if "bad X server connection" not in res.stderr:
+            break
+    return res
+
+
 def run_script(run_dir, args, timeout=300):
     """Run the run folder's ParaView script with ``args``; returns its PVJSON dict."""
     from ..io.xdmf import PARAVIEW_SCRIPT, write_paraview_script
-    cmd = pvbatch_command()
-    if cmd is None:
+    if pvbatch_command() is None:
         raise PlotError("ParaView's pvbatch is not installed (apt-get install paraview python3-paraview xvfb)")
     if not os.path.exists(os.path.join(run_dir, "run.xdmf")):
         raise PlotError(f"no run.xdmf in {run_dir!r} (output.xdmf = false?)")
     write_paraview_script(run_dir)                        # runs written before the script existed
-    res = subprocess.run(cmd + [os.path.join(run_dir, PARAVIEW_SCRIPT), *args], capture_output=True,
-                         text=True, timeout=timeout)
+    res = run_pvbatch([os.path.join(run_dir, PARAVIEW_SCRIPT), *args], timeout)
     line = [ln for ln in res.stdout.splitlines() if ln.startswith("PVJSON")]
     if res.returncode != 0 or not line:
         tail = (res.stderr.strip().splitlines() or ["?"])[-1]

@@ -72,6 +72,9 @@ class Frames:
     def __init__(self, run, field_name="speed", slice_=None):
         self.run = run
         self.name, self.field = field(field_name)
+        if len(run) == 0:
+            raise PlotError("no complete snapshot there (snapshots/snap_*.h5): not a run folder, "
+                            "or the run has not written one yet")
         self.job = run_job(run)
         first = run.read(-1, fields=["x", "kind"])
         missing = [k for k in ("x", "kind") if k not in first]
@@ -219,13 +222,32 @@ def title_prefix(frames):
     return f"{scene}: " if scene else ""
 
 
-def render(frames, frs, paths, vrange=None, dpi=110):
-    """Draw frames into one figure on one colour scale and one view; returns each file's metadata."""
-    lo, hi = vrange if vrange is not None else value_range(frs, frames.field.log)
-    pic = Picture(frames, view_limits(frs, frames.dx), make_norm(lo, hi, frames.field.log), title_prefix(frames))
+def scan(frames, indices, vrange=None):
+    """One pass over the snapshots, one in memory at a time: the colour range (unless given) and
+    the view that hold all of them."""
+    ranges, boxes = [], []
+    for i in indices:
+        fr = frames(i)
+        ranges.append(value_range([fr], frames.field.log))
+        boxes.append(view_limits([fr], frames.dx))
+    lo, hi = vrange if vrange is not None else (min(r[0] for r in ranges), max(r[1] for r in ranges))
+    b = np.array([[x0, x1, y0, y1] for (x0, x1), (y0, y1) in boxes])
+    return (lo, hi), ((b[:, 0].min(), b[:, 1].max()), (b[:, 2].min(), b[:, 3].max()))
+
+
+def open_picture(frames, indices, vrange=None):
+    """(Picture on the snapshots' common colour scale and view, (lo, hi))."""
+    (lo, hi), limits = scan(frames, indices, vrange)
+    return Picture(frames, limits, make_norm(lo, hi, frames.field.log), title_prefix(frames)), (lo, hi)
+
+
+def render(frames, indices, paths, vrange=None, dpi=110):
+    """One PNG per snapshot index, all on one colour scale and one view; returns their metadata."""
+    pic, (lo, hi) = open_picture(frames, indices, vrange)
     metas = []
     try:
-        for fr, path in zip(frs, paths):
+        for i, path in zip(indices, paths):
+            fr = frames(i)
             pic.draw(fr)
             meta = pic.save(path, dpi, {"t": fr["t"], "step": fr["step"], "value_range": [lo, hi]})
             metas.append({"path": path, **meta})
@@ -240,11 +262,11 @@ def plot_snapshot(run_dir, out=None, field_name="speed", time=None, step=None, s
     import mpigran
     run = mpigran.open_run(run_dir)
     frames = Frames(run, field_name, slice_)
-    fr = frames(select_index(run, time, step))
+    i = select_index(run, time, step)
     if out is None:
         base = run_dir if os.path.isdir(run_dir) else os.path.dirname(run_dir)
-        out = os.path.join(base, f"{frames.name}_{fr['step']:08d}.png")
-    return render(frames, [fr], [out], vrange, dpi)[0]
+        out = os.path.join(base, f"{frames.name}_{int(run.steps[i]):08d}.png")
+    return render(frames, [i], [out], vrange, dpi)[0]
 
 
 def picture_series(run_dir, indices, out_dir, field_name="speed", name=None):
@@ -253,7 +275,6 @@ def picture_series(run_dir, indices, out_dir, field_name="speed", name=None):
     import mpigran
     run = mpigran.open_run(run_dir)
     frames = Frames(run, field_name)
-    frs = [frames(i) for i in indices]
     os.makedirs(out_dir, exist_ok=True)
-    paths = [os.path.join(out_dir, name or f"{frames.name}_{fr['step']:08d}.png") for fr in frs]
-    return [m["path"] for m in render(frames, frs, paths)]
+    paths = [os.path.join(out_dir, name or f"{frames.name}_{int(run.steps[i]):08d}.png") for i in indices]
+    return [m["path"] for m in render(frames, indices, paths)]

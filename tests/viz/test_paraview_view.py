@@ -4,7 +4,6 @@ run_paraview.py beside it renders the granular particles coloured by speed, wall
 import json
 import os
 import re
-import subprocess
 
 import numpy as np
 import pytest
@@ -12,7 +11,7 @@ from PIL import Image
 
 import mpigran
 from conftest import pixel_variance
-from mpigran.viz.paraview import pvbatch_command
+from mpigran.viz.paraview import pvbatch_command, run_pvbatch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PV = pvbatch_command()
@@ -20,7 +19,7 @@ pytestmark = pytest.mark.skipif(PV is None, reason="no pvbatch: apt-get install 
 
 
 def _pv(*args):
-    res = subprocess.run(PV + [*map(str, args)], capture_output=True, text=True, timeout=300)
+    res = run_pvbatch(args)
     line = [ln for ln in res.stdout.splitlines() if ln.startswith("PVJSON")]
     assert res.returncode == 0 and line, res.stdout + res.stderr
     return json.loads(line[-1][len("PVJSON"):])

@@ -124,6 +124,13 @@ def test_plot_refuses_bad_request(collapse_run, tmp_path, args, named):
     assert not (tmp_path / "x.png").exists()
 
 
+def test_plot_and_movie_refuse_a_folder_without_snapshots(tmp_path):
+    for cmd in ("plot", "movie"):
+        res = _cli(cmd, tmp_path)
+        assert res.returncode == 2 and res.stderr.startswith("error: no complete snapshot there")
+        assert "Traceback" not in res.stderr
+
+
 def test_plot_cli_writes_png(collapse_run, tmp_path):
     run_dir, _ = collapse_run
     res = _cli("plot", run_dir, "--field", "eta", "--out", tmp_path / "eta.png")
