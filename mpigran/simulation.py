@@ -193,16 +193,14 @@ class Simulation:
         return flags[1]
 
     def _filter_due(self, dt):
-        """MLS filter after this step? Every ``regularise_interval`` steps when that is > 0,
-        else each time t crosses a multiple of ``regularise_period`` x h / c (a fixed physical
-        period, so chi changes the time step only; a function of t, so restart-exact)."""
-        every = self.num["regularise_interval"]
-        if every > 0:
-            return self.step % every == 0
+        """MLS filter after this step? Each time t crosses a multiple of ``regularise_period``
+        x h / c when that is > 0 (a fixed physical period: chi then changes the time step only,
+        and a function of t is restart-exact), else every ``regularise_interval`` steps."""
         period = self.num["regularise_period"] * self.scene.h / self.num["c"]
-        if period <= 0:
-            return False
-        return math.floor(self.t / period + 1e-9) > math.floor((self.t - dt) / period + 1e-9)
+        if period > 0:
+            return math.floor(self.t / period + 1e-9) > math.floor((self.t - dt) / period + 1e-9)
+        every = self.num["regularise_interval"]
+        return every > 0 and self.step % every == 0
 
     def _fastest(self):
         from .physics.stage_kernels import fastest_granular

@@ -202,11 +202,11 @@ SECTIONS = {
         "dgamma_max": Key("float", 1e-4, "", "(0, inf)", help="strain increment per step, imposed-velocity scenes"),
         "c_s": Key("float", 0.5, "", "(0, inf)", help="stress-ODE stability factor, imposed-velocity scenes"),
         "visc_C": Key("float", 0.125, "", "(0, inf)", help="viscous limit dt <= C h^2 / nu"),
-        "regularise_period": Key("float", 100.0, "h/c", "[0, inf)",
-                                 help="MLS stress filter each time t crosses a multiple of this x h/c "
-                                      "(c = numerics.c); 0 = off (docs/numerics.md)"),
-        "regularise_interval": Key("int", 0, "steps", "[0, inf)",
-                                   help="if > 0: MLS filter every N steps instead of regularise_period"),
+        "regularise_interval": Key("int", 100, "steps", "[0, inf)",
+                                   help="MLS stress filter every N steps; 0 = off (docs/numerics.md)"),
+        "regularise_period": Key("float", 0.0, "h/c", "[0, inf)",
+                                 help="if > 0: MLS filter each time t crosses a multiple of this x h/c "
+                                      "(c = numerics.c) instead of every regularise_interval steps"),
         "regularise_weight": Key("str", "hat", choices=("sph", "hat"),
                                  help="MLS filter weight: the Wendland kernel, or a linear hat (damps 2dx modes more)"),
         "regularise_cond_max": Key("float", 1e4, "", "(1, inf)",
