@@ -9,7 +9,8 @@ import tomllib
 from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
+# No numpy at import: cli builds its parser (with these field names) before a job is validated,
+# and validation must not wait for the heavy imports (tests/jobfile/test_job_cli.py).
 
 
 class PlotError(ValueError):
@@ -26,8 +27,8 @@ class Field:
 
 
 def _speed(s, job):
-    v = s["v"].astype(np.float64)
-    return np.sqrt((v * v).sum(axis=1))
+    v = s["v"].astype("float64")
+    return (v * v).sum(axis=1) ** 0.5
 
 
 def _eta(s, job):
@@ -39,6 +40,7 @@ def _eta(s, job):
 
 
 def _dynamic_share(s, job):
+    import numpy as np
     szz = s["sigma"][:, 2, 2].astype(np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         share = (szz - s["sigma_h"][:, 2, 2]) / szz           # sigma_v,zz / sigma_zz (collapse.py's)
@@ -47,8 +49,8 @@ def _dynamic_share(s, job):
 
 FIELDS = {
     "speed": Field("speed |v|", "m/s", ("v",), _speed),
-    "pressure": Field("pressure p", "Pa", ("p",), lambda s, job: s["p"].astype(np.float64)),
-    "void_ratio": Field("void ratio e", "-", ("e",), lambda s, job: s["e"].astype(np.float64)),
+    "pressure": Field("pressure p", "Pa", ("p",), lambda s, job: s["p"].astype("float64")),
+    "void_ratio": Field("void ratio e", "-", ("e",), lambda s, job: s["e"].astype("float64")),
     "eta": Field("equivalent viscosity η", "Pa s", ("L",), _eta, log=True),       # 2 k_v sqrt(J2(D))
     "dynamic_share": Field("dynamic share σ_v,zz / σ_zz", "-", ("sigma", "sigma_h"), _dynamic_share),
 }
