@@ -26,9 +26,13 @@ import numpy as np
 
 
 def material(job_path, e0, extra=()):
-    """The resolved [material] of a job file (SI), e0 and extra keys overridden."""
+    """The resolved [material] of a job file (SI), e0 and extra keys overridden. The
+    intergranular-strain keys start from the schema's defaults (off), whatever the job says."""
     from mpigran.jobfile.load import load_job
-    sets = [f"material.e0={e0}"] + [f"material.{k}={v}" for k, v in extra]
+    from mpigran.jobfile.schema import MATERIAL_GRANULAR
+    igs = [f"material.{k}={str(s.default).lower()}" for k, s in MATERIAL_GRANULAR.items()
+           if k == "intergranular_strain" or k.startswith("igs_")]
+    sets = [f"material.e0={e0}"] + igs + [f"material.{k}={v}" for k, v in extra]
     return load_job(job_path, sets)["material"]
 
 
