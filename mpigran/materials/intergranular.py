@@ -29,14 +29,14 @@ import math
 import numpy as np
 from numba import njit
 
-from .hypoplastic import TR_TINY, density_function
+from .hypoplastic import _rate_given_ie, density_function
 from .params import (I_C1, I_C2, I_C3, I_C4, I_IGS_BR, I_IGS_CHI, I_IGS_MR,
                      I_IGS_MT, I_IGS_R)
 
 
 @njit(cache=True, fastmath=False)
-def igs_rate_scratch(t33, l33, e, prm, h33, out_t, out_h, d, w, ts):
-    """dT/dt and d(delta)/dt at one point (T, L, delta [3, 3]); d, w, ts: scratch [3, 3]."""
+def igs_rate_scratch(t33, l33, e, prm, h33, out_t, out_h, d, w, ts, l_eff):
+    """dT/dt and d(delta)/dt at one point (T, L, delta [3, 3]); d, w, ts, l_eff: scratch [3, 3]."""
     for i in range(3):
         for j in range(3):
             d[i, j] = 0.5 * (l33[i, j] + l33[j, i])
@@ -65,55 +65,33 @@ def igs_rate_scratch(t33, l33, e, prm, h33, out_t, out_h, d, w, ts):
             if hd > 0.0:
                 dh -= r_beta * h33[i, j] * inv_nh * hd
             out_h[i, j] = dh + wt
-    tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
-    if abs(tr_t) < TR_TINY:
-        out_t[:, :] = 0.0
-        return
-    c1, c2, c3, c4 = prm[I_C1], prm[I_C2], prm[I_C3], prm[I_C4]
-    m_r, m_t = prm[I_IGS_MR], prm[I_IGS_MT]
-    i_e = density_function(tr_t, e, prm)
-    norm_d = 0.0
-    tr_td = 0.0
-    tr_th = 0.0
+    # T° = L:(f1 D + f2 d) + f3 I_e N + spin. L: is linear, so this is eq. 3's rate for the
+    # velocity gradient L_eff = f1 D + f2 d + W with the density factor f3 I_e / |f1 D + f2 d|.
+    f1 = r_chi * prm[I_IGS_MT] + (1.0 - r_chi) * prm[I_IGS_MR]
+    if hd > 0.0:
+        f2 = r_chi * (1.0 - prm[I_IGS_MT]) * hd
+        f3 = r_chi * hd
+    else:
+        f2 = r_chi * (prm[I_IGS_MR] - prm[I_IGS_MT]) * hd
+        f3 = 0.0
+    n_eff = 0.0
     for i in range(3):
         for j in range(3):
-            norm_d += d[i, j] * d[i, j]
-            tr_td += t33[i, j] * d[j, i]
-            tr_th += t33[i, j] * h33[j, i] * inv_nh
-    ts[:, :] = t33
-    third = tr_t / 3.0
-    for i in range(3):
-        ts[i, i] -= third
-    f1 = r_chi * m_t + (1.0 - r_chi) * m_r        # multiplier of L:D
-    if hd > 0.0:
-        f2 = r_chi * (1.0 - m_t) * hd              # multiplier of L:d
-        f3 = r_chi * hd                            # multiplier of N
-    else:
-        f2 = r_chi * (m_r - m_t) * hd
-        f3 = 0.0
-    k_lin = c1 * tr_t
-    k_n = f3 * i_e / tr_t
-    for i in range(3):
-        for j in range(i, 3):
-            tt = 0.0
-            tst = 0.0
-            wt = 0.0
-            for k in range(3):
-                tt += t33[i, k] * t33[k, j]
-                tst += ts[i, k] * ts[k, j]
-                wt += w[i, k] * t33[k, j] - t33[i, k] * w[k, j]
-            ld = k_lin * d[i, j] + c2 * tr_td / tr_t * t33[i, j]             # L:D
-            lh = k_lin * h33[i, j] * inv_nh + c2 * tr_th / tr_t * t33[i, j]  # L:d
-            v = f1 * ld + f2 * lh + k_n * (c3 * tt + c4 * tst) + wt
-            out_t[i, j] = v
-            out_t[j, i] = v
+            de = f1 * d[i, j] + f2 * h33[i, j] * inv_nh
+            n_eff += de * de
+            l_eff[i, j] = de + w[i, j]
+    n_eff = math.sqrt(n_eff)
+    tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
+    # on loading |f1 D + f2 d| >= |D| > 0 (f1 >= m_T, |f2| <= (m_T - 1)|D|), so the division is safe
+    i_e = f3 * density_function(tr_t, e, prm) / n_eff if f3 > 0.0 else 0.0
+    _rate_given_ie(t33, l_eff, i_e, prm[I_C1], prm[I_C2], prm[I_C3], prm[I_C4], out_t, d, w, ts)
 
 
 @njit(cache=True, fastmath=False)
 def igs_rate(t33, l33, e, prm, h33, out_t, out_h):
     """igs_rate_scratch with its own scratch (tests, element scripts)."""
     igs_rate_scratch(t33, l33, e, prm, h33, out_t, out_h,
-                     np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)))
+                     np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)))
 
 
 @njit(cache=True, fastmath=False)

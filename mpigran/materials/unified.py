@@ -53,12 +53,12 @@ def constitutive_update_igs(sigma_h, igs, l, rho, rho_s, prm, out_dsig_h, out_di
     r33 = np.empty((3, 3))
     rh33 = np.empty((3, 3))
     v33 = np.empty((3, 3))
-    d, w, ts = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    d, w, ts, l_eff = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     for p in range(sigma_h.shape[0]):
         e = rho_s / rho[p] - 1.0
         to_33(sigma_h[p], t33)
         to_33(igs[p], h33)
-        igs_rate_scratch(t33, l[p], e, prm, h33, r33, rh33, d, w, ts)
+        igs_rate_scratch(t33, l[p], e, prm, h33, r33, rh33, d, w, ts, l_eff)
         from_33(r33, out_dsig_h[p])
         from_33(rh33, out_digs[p])
         _total_stress(sigma_h[p], l[p], prm, t33, v33, out_sigma[p])

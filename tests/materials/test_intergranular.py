@@ -93,4 +93,4 @@ def test_off_by_default_and_checked():
     from mpigran.jobfile.validate import JobError
     with pytest.raises(JobError, match="igs_m_R"):
         load_job(os.path.join(ROOT, "jobs", "column.toml"),
-                 ["material.intergranular_strain=true", "material.igs_m_R=1.5"])
+                 ["material.intergranular_strain=true", "material.igs_m_T=2", "material.igs_m_R=1.5"])
