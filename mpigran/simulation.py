@@ -62,6 +62,15 @@ def _landing_step(dt, rest):
     return rest if rest <= dt * (1.0 + 1e-6) else dt
 
 
+def filter_due(t, dt, step, period, every):
+    """MLS filter after the step that ended at t? Each time t crosses a multiple of ``period``
+    (s) when that is > 0 (a fixed physical period: chi then changes the time step only, and a
+    function of t is restart-exact), else every ``every`` steps (0: never)."""
+    if period > 0:
+        return math.floor(t / period + 1e-9) > math.floor((t - dt) / period + 1e-9)
+    return every > 0 and step % every == 0
+
+
 def _steps_remain(t, t_end):
     return t < t_end - 1e-12 * max(1.0, abs(t_end))
 
@@ -193,14 +202,8 @@ class Simulation:
         return flags[1]
 
     def _filter_due(self, dt):
-        """MLS filter after this step? Each time t crosses a multiple of ``regularise_period``
-        x h / c when that is > 0 (a fixed physical period: chi then changes the time step only,
-        and a function of t is restart-exact), else every ``regularise_interval`` steps."""
-        period = self.num["regularise_period"] * self.scene.h / self.num["c"]
-        if period > 0:
-            return math.floor(self.t / period + 1e-9) > math.floor((self.t - dt) / period + 1e-9)
-        every = self.num["regularise_interval"]
-        return every > 0 and self.step % every == 0
+        return filter_due(self.t, dt, self.step, self.num["regularise_period"] * self.scene.h / self.num["c"],
+                          self.num["regularise_interval"])
 
     def _fastest(self):
         from .physics.stage_kernels import fastest_granular

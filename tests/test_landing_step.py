@@ -23,3 +23,16 @@ def test_whole_number_of_steps_to_t_end():
     n, t = _count(2.5e-5, 3.0)
     assert n == 120000 and abs(t - 3.0) < 1e-12
     assert _count(0.003, 1.0)[0] == 334                     # a genuine partial last step stays
+
+
+def test_filter_period_is_a_time():
+    # numerics.regularise_period: one MLS pass per period whatever the step, none twice
+    from mpigran.simulation import filter_due
+    for dt in (0.003, 0.0007, 0.01):
+        t, n = -0.1, 0
+        while t < 1.0 - 1e-12:
+            t += dt
+            n += filter_due(t, dt, 0, 0.05, 7)
+        assert n == round(1.1 / 0.05)
+    assert [filter_due(0.0, 1e-3, s, 0.0, 3) for s in range(1, 7)] == [False, False, True, False, False, True]
+    assert not any(filter_due(0.0, 1e-3, s, 0.0, 0) for s in range(1, 7))
