@@ -25,12 +25,17 @@ def scene_picture(scene, records, root, docs_dir):
     if run_dir is not None and snapshot_files(run_dir):
         from ..viz.fields import PlotError
         from ..viz.pictures import plot_snapshot
-        try:
-            info = plot_snapshot(run_dir, os.path.join(docs_dir, PICTURE), FIELD.get(scene, "speed"))
-        except PlotError:                       # e.g. a run without L: no eta
-            info = plot_snapshot(run_dir, os.path.join(docs_dir, PICTURE), "speed")
-        with open(caption, "w") as fh:
-            json.dump({"case": fin["case"], "t": info["t"], "field": info["field"], "file": PICTURE}, fh, indent=1)
+        info = None
+        for field in dict.fromkeys((FIELD.get(scene, "speed"), "speed")):   # e.g. a run without L: no eta
+            try:
+                info = plot_snapshot(run_dir, os.path.join(docs_dir, PICTURE), field)
+                break
+            except PlotError:
+                continue
+        if info is not None:
+            with open(caption, "w") as fh:
+                json.dump({"case": fin["case"], "t": info["t"], "field": info["field"], "file": PICTURE}, fh,
+                          indent=1)
     if os.path.exists(os.path.join(docs_dir, PICTURE)) and os.path.exists(caption):
         with open(caption) as fh:
             return json.load(fh)

@@ -76,10 +76,9 @@ class Frames:
             raise PlotError("no complete snapshot there (snapshots/snap_*.h5): not a run folder, "
                             "or the run has not written one yet")
         self.job = run_job(run)
-        first = run.read(-1, fields=["x", "kind"])
-        missing = [k for k in ("x", "kind") if k not in first]
-        if missing:
-            raise PlotError(f"the snapshots lack {', '.join(missing)}: nothing to draw")
+        first = self._read(-1, ["x"])
+        if "x" not in first:
+            raise PlotError("the snapshots hold no positions x: nothing to draw")
         with_fields = run.read(-1, fields=list(self.field.needs))
         check_available(self.name, self.field, with_fields)
         self.dim = first["x"].shape[1]
@@ -94,8 +93,14 @@ class Frames:
             keep = [a for a in range(3) if a != self.slice[0]]
             self.axes, self.labels = tuple(keep), tuple(f"{AXIS_NAMES[a]} (m)" for a in keep)
 
+    def _read(self, i, names):
+        s = self.run.read(i, fields=["kind", *names])
+        if "kind" not in s and "x" in s:     # element blocks write no kind: every particle is coloured
+            s["kind"] = np.zeros(len(s["x"]), dtype=np.int8)
+        return s
+
     def __call__(self, i):
-        s = self.run.read(i, fields=["x", "kind", *self.field.needs])
+        s = self._read(i, ["x", *self.field.needs])
         x = s["x"].astype(np.float64)
         sel = np.ones(len(x), dtype=bool)
         if self.slice is not None:

@@ -35,3 +35,18 @@ def test_no_run_folders_no_picture(tmp_path):
     write_docs("collapse", _records(), {}, str(tmp_path / "docs"), True, str(tmp_path / "none"))
     readme = (tmp_path / "docs" / "collapse" / "README.md").read_text()
     assert "particles.png" not in readme and "![work-precision](work_precision.png)" in readme
+
+
+def test_element_case_without_kind(tmp_path):
+    """Element blocks write no `kind` (the quick study's element README failed on it): every
+    particle is coloured."""
+    import subprocess
+    from helpers import PY, ROOT
+    run = tmp_path / "runs" / "element" / "e0890_dg0.0001"
+    subprocess.run([PY, "-m", "mpigran", "run", "jobs/simple_shear_e0890.toml", "--quiet", "--set",
+                    f"output.path={run}", "--set", "time.t_end=1.0"], cwd=ROOT, check=True, timeout=300)
+    recs = [dict(r, case="e0890_dg0.0001", knob="dgamma", value=1e-4) for r in _records()[:1]]
+    write_docs("element", recs, {}, str(tmp_path / "docs"), True, str(tmp_path / "runs"))
+    assert "![particles: e0890_dg0.0001](particles.png)" in (tmp_path / "docs" / "element" / "README.md").read_text()
+    pixels, meta = png_facts(tmp_path / "docs" / "element" / "particles.png")
+    assert_not_blank(inside_axes(pixels, meta))
