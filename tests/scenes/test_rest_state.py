@@ -46,3 +46,17 @@ def test_collapse_deposit_does_not_compact(tmp_path):
     assert abs(m["median_e_change"]) <= 0.002
     assert s["guard_counts"]["cap_e_min"] == 0
     assert m["median_speed_end_m_s"] <= 2e-4
+
+
+def test_drum_solid_body_does_not_reach_e_min(tmp_path):
+    """Coarse drum (dx = 8 mm, omega = 1, 2 s): no particle-stage at the e_min cap with the fix
+    (measured 0; without it 12 822 on the same grid, the solid-body zone compacting)."""
+    out = tmp_path / "drum"
+    mpirun(2, ["run", os.path.join(ROOT, "jobs", "drum_w1.toml"), "--quiet", "--set", "scene.dx=0.008",
+               "--set", "time.t_end=2", "--set", f"output.path={out}", "--set", "output.plots=false",
+               *FIX[:-2]], timeout=1800)
+    with open(out / "summary.json") as fh:
+        s = json.load(fh)
+    print("drum guards:", s["guard_counts"])
+    assert s["guard_counts"]["cap_e_min"] == 0
+    assert s["measured"]["first_avalanche_t_s"] is not None
