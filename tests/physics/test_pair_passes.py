@@ -18,6 +18,13 @@ def block(dim, nside, jitter, rng):
     return x + rng.uniform(-jitter, jitter, x.shape) * DX
 
 
+def uniform_block(dim, nside, jitter, seed):
+    """(rng, x, m, rho) of a block of water-like particles (1000 kg/m^3)."""
+    rng = np.random.default_rng(seed)
+    x = block(dim, nside, jitter, rng)
+    return rng, x, np.full(len(x), DX**dim * 1000.0), np.full(len(x), 1000.0)
+
+
 def rates(x, v, m, rho, n_owned, renorm=True, det_min=DET_MIN, cond_max=COND_MAX):
     dim = x.shape[1]
     pi, pj = find_pairs(x, n_owned, 2 * H)
@@ -164,11 +171,8 @@ def test_fallback_count_free_block(dim, jitter):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_linear_field_without_renormalisation(dim):
     """Off: bulk of a perfect lattice within the few-% lattice error, surface far off."""
-    rng = np.random.default_rng(13)
-    x = block(dim, 12 if dim == 2 else 9, 0.0, rng)
+    rng, x, m, rho = uniform_block(dim, 12 if dim == 2 else 9, 0.0, 13)
     n = len(x)
-    m = np.full(n, DX**dim * 1000.0)
-    rho = np.full(n, 1000.0)
     B = rng.normal(size=(dim, dim))
     v = x @ B.T
     out = rates(x, v, m, rho, n, renorm=False)
@@ -291,11 +295,8 @@ def test_renormalise_thresholds_and_inverse(dim):
 @pytest.mark.parametrize("dim", [2, 3])
 def test_non_affine_viscosity_ignores_linear_flow(dim):
     # docs/rest_state.md: the second Pi_ij acts on v_ij - 1/2 (L_i + L_j) x_ij only
-    rng = np.random.default_rng(7)
-    x = block(dim, 10 if dim == 2 else 6, 0.2, rng)
+    rng, x, m, rho = uniform_block(dim, 10 if dim == 2 else 6, 0.2, 7)
     n = len(x)
-    m = np.full(n, DX**dim * 1000)
-    rho = np.full(n, 1000.0)
     sig = rng.normal(size=(n, 6)) * 1e3
     G = rng.normal(size=(dim, dim))                  # v = G x: shear, strain and rotation
     v = x @ G.T
