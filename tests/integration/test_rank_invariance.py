@@ -20,6 +20,12 @@ JOBS = {
     # ... and a re-decomposition (RCB + migration) every 25 steps wherever any imbalance exists
     "collapse_quick": ["--set", "time.max_steps=150", "--set", "numerics.regularise_interval=50",
                        "--set", "parallel.rebalance_threshold=0.0", "--set", "parallel.rebalance_check_interval=25"],
+    # the rest-state options (docs/rest_state.md): intergranular strain, and a viscosity that
+    # reads the ghosts' velocity gradient L (one more halo field)
+    "collapse_quick:rest": ["--set", "time.max_steps=150", "--set", "material.intergranular_strain=true",
+                            "--set", "material.igs_m_R=1", "--set", "material.igs_m_T=1",
+                            "--set", "numerics.alpha_non_affine=0.5", "--set", "numerics.regularise_interval=0",
+                            "--set", "parallel.rebalance_threshold=0.0", "--set", "parallel.rebalance_check_interval=25"],
 }
 FIELDS = ("x", "v", "rho", "sigma")
 
@@ -33,9 +39,10 @@ def test_rank_count_invariance(tmp_path, job):
     snaps = {}
     for n in (1, 2, 3, 4):
         out = tmp_path / f"n{n}"
-        mpirun(n, ["run", f"jobs/{job}.toml", "--quiet", "--set", f"output.path={out}", *JOBS[job]])
+        mpirun(n, ["run", f"jobs/{job.split(':')[0]}.toml", "--quiet", "--set", f"output.path={out}",
+                   *JOBS[job]])
         snaps[n] = _final(out)
-        if job == "collapse_quick" and n > 1:
+        if job.startswith("collapse_quick") and n > 1:
             import json
             assert json.load(open(out / "summary.json"))["rebalances"] > 0
     ref = snaps[1]
@@ -43,8 +50,7 @@ def test_rank_count_invariance(tmp_path, job):
     for n in (2, 3, 4):
         assert snaps[n].attrs["step"] == ref.attrs["step"]
         for f in FIELDS:
-            if f not in ref:
-                continue
+            assert f in ref and f in snaps[n], f"{job}: field {f} missing from the snapshot"
             a, b = by_id(ref, f)[0], by_id(snaps[n], f)[0]
             scale = max(np.abs(a).max(), 1e-300)
             rel = np.abs(a - b).max() / scale
