@@ -35,6 +35,12 @@ RESTART_JOBS = {
     "collapse_quick": ["run", "jobs/collapse_quick.toml", "--quiet", "--set", "output.interval=1.0",
                        "--set", "numerics.regularise_interval=40", "--set", "parallel.rebalance_threshold=0.0",
                        "--set", "parallel.rebalance_check_interval=25"],
+    # the rest-state options: the intergranular strain is one more evolved field in the checkpoint
+    "collapse_quick:rest": ["run", "jobs/collapse_quick.toml", "--quiet", "--set", "output.interval=1.0",
+                            "--set", "material.intergranular_strain=true", "--set", "material.igs_m_R=1",
+                            "--set", "material.igs_m_T=1", "--set", "numerics.alpha_non_affine=0.5",
+                            "--set", "numerics.regularise_interval=0", "--set", "parallel.rebalance_threshold=0.0",
+                            "--set", "parallel.rebalance_check_interval=25"],
 }
 
 
@@ -50,7 +56,7 @@ def test_restart_bit_identical_and_other_rank_count(tmp_path, job):
     mpirun(2, [*args, "--set", f"output.path={r2}", "--set", "time.max_steps=120", "--restart", ck])
     a, b = _final(full), _final(r2)
     assert a.attrs["step"] == b.attrs["step"] == 120
-    if job == "collapse_quick":   # the recorded time series continues across the restart
+    if job.startswith("collapse_quick"):   # the recorded time series continues across the restart
         hist = lambda d: (d / "history.csv").read_text().splitlines()
         assert hist(r2) == hist(full)
     for f in FIELDS:
