@@ -51,9 +51,11 @@ def analyse(run_dir, job):
     t_rest = float(t[rest[0]]) if len(rest) else None
     run = mpigran.open_run(run_dir)
     times = np.array(run.times)
-    heights, runouts = [], []
+    from .rest import REST_FIELDS, rest_figures, rest_row, rest_series
+    heights, runouts, rest_rows = [], [], []
     for i in range(len(run)):
-        s = run.read(i, ["kind", "x"])
+        s = run.read(i, ["x", *REST_FIELDS])     # one read per snapshot for all the series
+        rest_rows.append(rest_row(times[i], s, mat))
         g = s["kind"] == 0
         xg = s["x"][g]
         heights.append(float(xg[xg[:, 0] < 2 * dx, 1].max() + 0.5 * dx))
@@ -70,9 +72,8 @@ def analyse(run_dir, job):
         out["creep_max_speed_after_rest"] = float(vmax[late].max()) if late.any() else 0.0
         out["max_speed_at_end"] = float(vmax[-1])
     # at rest means at rest (docs/rest_state.md): from REST_FROM on, nothing may creep
-    from .rest import rest_figures, rest_series
     if times[-1] > REST_FROM:
-        out.update(rest_figures(rest_series(run, mat), REST_FROM))
+        out.update(rest_figures(rest_series(rest_rows), REST_FROM))
         i0 = int(np.searchsorted(times, REST_FROM - 1e-9))
         out["runout_change_after_rest_from_m"] = runouts[-1] - runouts[i0]
     tracked = _tracked(run, times, mat, dx, W, H)

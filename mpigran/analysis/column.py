@@ -49,8 +49,8 @@ def analyse(run_dir, job):
            "zigzag": zigzag(lay[:, 1]), "zigzag_below_top3": zigzag(lay[below, 1]),
            "linear_fit_rel_residual": float(_linear_residual(lay[below, 0], lay[below, 1])),
            "max_speed": float(np.sqrt((s["v"][gr] ** 2).sum(axis=1)).max()), "t": float(run.times[-1])}
-    from .rest import rest_figures, rest_series      # docs/rest_state.md
-    out.update(rest_figures(rest_series(run, job["material"]), REST_FROM))
+    from .rest import read_rest_series, rest_figures      # docs/rest_state.md
+    out.update(rest_figures(read_rest_series(run, job["material"]), REST_FROM))
     write_csv(os.path.join(run_dir, "column_profile.csv"), ["z", "sigma_zz", "sigma_xx", "overburden"],
               zip(lay[:, 0], lay[:, 1], lay[:, 2], weight))
     plt = pyplot()

@@ -10,20 +10,28 @@ from __future__ import annotations
 import numpy as np
 
 
-def rest_series(run, mat):
-    """[snapshot] arrays t, v_median, e_median, e_min, n_cap of the granular particles."""
-    rows = []
-    for i in range(len(run)):
-        s = run.read(i, ["kind", "v", "rho"])
-        g = s["kind"] == 0
-        v = s["v"][g]
-        e = mat["rho_s"] / s["rho"][g] - 1.0
-        sp = np.sqrt((v * v).sum(axis=1))
-        # the cap holds rho at rho_s / (1 + e_min) exactly: compare with a round-off margin
-        rows.append((run.times[i], np.median(sp), np.median(e), e.min(),
-                     int((e <= mat["e_min"] * (1.0 + 1e-9)).sum())))
+REST_FIELDS = ("kind", "v", "rho")     # what rest_row reads of a snapshot
+
+
+def rest_row(t, snap, mat):
+    """(t, median speed, median e, smallest e, count at the e_min cap) of one snapshot."""
+    g = snap["kind"] == 0
+    v = snap["v"][g]
+    e = mat["rho_s"] / snap["rho"][g] - 1.0
+    sp = np.sqrt((v * v).sum(axis=1))
+    # the cap holds rho at rho_s / (1 + e_min) exactly: compare with a round-off margin
+    return (t, np.median(sp), np.median(e), e.min(), int((e <= mat["e_min"] * (1.0 + 1e-9)).sum()))
+
+
+def rest_series(rows):
+    """rest_row tuples -> [snapshot] arrays t, v_median, e_median, e_min, n_cap."""
     a = np.array(rows, dtype=np.float64).reshape(-1, 5)
     return {k: a[:, j] for j, k in enumerate(("t", "v_median", "e_median", "e_min", "n_cap"))}
+
+
+def read_rest_series(run, mat):
+    """rest_series of every snapshot of a run (reads only REST_FIELDS)."""
+    return rest_series([rest_row(run.times[i], run.read(i, REST_FIELDS), mat) for i in range(len(run))])
 
 
 def rest_figures(series, t_from):

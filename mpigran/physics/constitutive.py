@@ -52,7 +52,7 @@ class GranularStage:
         self.rho_min = mat["rho_s"] / (1.0 + mat["e_max"])
         self.rho_max = mat["rho_s"] / (1.0 + mat["e_min"])
         self.counts = {"tension_cutoff": 0, "cap_e_max": 0, "cap_e_min": 0}
-        self.igs = bool(mat.get("intergranular_strain", False))
+        self.igs = bool(mat["intergranular_strain"])
         if self.igs:
             self.counts["igs_clipped"] = 0
 

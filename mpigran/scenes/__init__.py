@@ -28,7 +28,7 @@ def setup_scene(job):
         scene = importlib.import_module(SCENES[kind]).setup(job)
     except (ValueError, NotImplementedError) as exc:
         raise SceneError(str(exc)) from None
-    if scene.material == "granular" and job["material"].get("intergranular_strain", False):
+    if scene.material == "granular" and job["material"]["intergranular_strain"]:
         # one more evolved state per particle (materials/intergranular.py), zero at the start
         scene.fields = [*scene.fields, "igs", "digs", "igs0"]
         scene.evolved = [*scene.evolved, "igs"]
