@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..kernels import alpha_d, dw_over_r_c6, w_c6
+from .viscosity import monaghan_pi, non_affine_2d
 
 # Voigt index of tensor entry (a, b), 3-D axes.
 _VOIGT_OF = np.array([[0, 5, 4], [5, 1, 3], [4, 3, 2]], dtype=np.int64)
@@ -261,34 +262,6 @@ def finish_pass1(Lt, G, M, L33, drho):
     _finish(Lt, G, M, _AXES[Lt.shape[1]], L33, drho)
 
 
-@njit(cache=True, fastmath=False, inline="always")
-def _viscosity(vx, r2, rho_i, rho_j, c, h, alpha, beta, eps_h2):
-    """Monaghan Pi_ij (SPEC section 2): only for approaching pairs (v_ij . x_ij < 0).
-
-    vx = v_ij . x_ij, r2 = |x_ij|^2. Standard form Pi = (-alpha c mu + beta
-    mu^2)/rho_bar with mu = h v_ij.x_ij/(r^2 + 0.01 h^2). SPEC's text writes
-    "-alpha c h mu"; with the h already inside mu that would have units
-    m^3/s^2, so the h is taken once (the form whose shear viscosity is
-    ~ alpha c h/8).
-    """
-    if vx >= 0.0:
-        return 0.0
-    mu = h * vx / (r2 + eps_h2)
-    return (-alpha * c * mu + beta * mu * mu) / (0.5 * (rho_i + rho_j))
-
-
-@njit(cache=True, fastmath=False, inline="always")
-def _non_affine_2d(vx, d0, d1, L, i, j):
-    """vx - 1/2 x_ij.(L_i + L_j) x_ij in the (x, z) plane (L embedded 3x3: axes 0, 2).
-
-    The non-affine part of the pair's normal velocity: zero for any linear velocity
-    field (uniform shear, compaction, rotation), so smooth flow does not feel the
-    viscosity built on it; particle-scale noise (zig-zag, near-wall modes) does.
-    """
-    return vx - 0.5 * (d0 * d0 * (L[i, 0, 0] + L[j, 0, 0]) + d1 * d1 * (L[i, 2, 2] + L[j, 2, 2])
-                       + d0 * d1 * (L[i, 0, 2] + L[j, 0, 2] + L[i, 2, 0] + L[j, 2, 0]))
-
-
 @njit(cache=True, fastmath=False)
 def _inv_rho2(rho):
     out = np.empty(rho.shape[0])         # 1/rho^2 once per row, not per pair
@@ -330,9 +303,9 @@ def _momentum_2d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_o
         gx = f * d0
         gz = f * d1
         vx = (v[i, 0] - v[j, 0]) * d0 + (v[i, 1] - v[j, 1]) * d1
-        pij = _viscosity(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
+        pij = monaghan_pi(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
         if L.shape[0] > 0:
-            pij += _viscosity(_non_affine_2d(vx, d0, d1, L, i, j), r2, rho[i], rho[j], c, h,
+            pij += monaghan_pi(non_affine_2d(vx, d0, d1, L, i, j), r2, rho[i], rho[j], c, h,
                               alpha_na, 0.0, eps_h2)
         rj2 = inv_r2[j]
         txx = sxx + sigma[j, 0] * rj2 - pij
@@ -365,12 +338,12 @@ def _momentum_3d(pi, pj, x, v, m, rho, sigma, c, h, alpha, beta, inv_h, fac, n_o
             g[a] = da
             r2 += da * da
             vx += (v[i, a] - v[j, a]) * da
-        pij = _viscosity(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
+        pij = monaghan_pi(vx, r2, rho[i], rho[j], c, h, alpha, beta, eps_h2)
         if L.shape[0] > 0:
             for a in range(3):              # minus the affine part 1/2 x_ij.(L_i + L_j) x_ij
                 for b in range(3):
                     vx -= 0.5 * g[a] * g[b] * (L[i, a, b] + L[j, a, b])
-            pij += _viscosity(vx, r2, rho[i], rho[j], c, h, alpha_na, 0.0, eps_h2)
+            pij += monaghan_pi(vx, r2, rho[i], rho[j], c, h, alpha_na, 0.0, eps_h2)
         f = _grad_factor(r2, inv_h, fac)
         for a in range(3):
             g[a] *= f
@@ -399,7 +372,7 @@ def momentum(pi, pj, x, v, m, rho, sigma_voigt, c, h, alpha, beta, n_owned, dv, 
     beta mu_ij^2)/rho_bar, mu_ij carrying the h). In 2-D only sigma_xx,
     sigma_xz, sigma_zz enter. dv is zeroed inside. With L [row, 3, 3] (owned
     and ghost rows) a second Pi_ij with alpha_na acts on the non-affine normal
-    velocity (``_non_affine_2d``; docs/rest_state.md).
+    velocity (``non_affine_2d``; docs/rest_state.md).
     """
     dim = x.shape[1]
     inv_h, fac = kernel_constants(float(h), dim)
