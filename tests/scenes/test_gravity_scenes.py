@@ -107,8 +107,16 @@ def test_block_dropped_onto_floor_loses_no_particle(tmp_path):
     zmin = min(run[i]["x"][run[i]["kind"] == 0, 1].min() for i in range(len(run)))
     print(f"dropped block: lowest granular particle centre z = {zmin:.4f} m (floor top z = 0)")
     assert zmin > 0.0
-    final = run[-1]
-    assert final["x"].shape[0] == 8 * 5 + 8 * 4
+    # every snapshot holds 8 x 5 live granular particles inside the domain (a lost or flung
+    # particle would leave the snapshot's row count unchanged, so count the live ones)
+    from mpigran.jobfile import resolve_dict
+    from mpigran.scenes import setup_scene
+    dom = setup_scene(resolve_dict(d, name="drop")).domain
+    for i in range(len(run)):
+        s = run[i]
+        x = s["x"][s["kind"] == 0]
+        live = np.isfinite(x).all(axis=1) & (x >= dom.lo).all(axis=1) & (x <= dom.hi).all(axis=1)
+        assert live.sum() == 8 * 5, f"snapshot {i}: {live.sum()} live granular particles of 40"
 
 
 def test_collapse_comes_to_rest(tmp_path):
