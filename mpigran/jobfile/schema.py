@@ -155,6 +155,10 @@ MATERIAL_GRANULAR = {
     "e0": Key("float", REQUIRED, "", "(0, inf)", help="initial void ratio, e_min <= e0 <= e_max"),
     "p_tol": Key("float", 1.0, "Pa", "(0, inf)", help="cut-off: tr T >= -p_tol resets T to the seed (SPEC 3.5)"),
     "p_seed": Key("float", 1.0, "Pa", "(0, inf)", help="seed state T = -p_seed I; needs 3 p_seed > p_tol"),
+    "tension_cutoff": Key("str", "isotropic", choices=("isotropic", "rankine"),
+                          help='"isotropic": a cut-off point is reset to the seed; "rankine": tensile '
+                               'principal stresses are clipped to K_a times the major compression, '
+                               'K_a from phi_deg (docs/rest_state.md)'),
     "eps_crt": Key("float", 1e-3, "", "(0, inf)", help="guard e_crt >= e_min + eps_crt (SPEC 3.5)"),
     "e_max": Key("float", 1.5, "", "(0, inf)", help="void-ratio cap (SPEC 3.5)"),
     "gasified_trace": Key("float", 10.0, "Pa", "[0, inf)",

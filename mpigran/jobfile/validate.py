@@ -227,6 +227,9 @@ def _consistency(chk, job):
         if mat["intergranular_strain"] and mat["igs_m_R"] < mat["igs_m_T"]:
             chk.fail("material", "igs_m_R", f"igs_m_R = {mat['igs_m_R']!r} below igs_m_T = {mat['igs_m_T']!r}: "
                                             "a reversal must be at least as stiff as a 90 deg turn")
+        if mat["tension_cutoff"] == "rankine" and mat.get("phi_deg") is None:
+            chk.fail("material", "tension_cutoff", '"rankine" needs the friction angle [material] phi_deg '
+                                                   "(K_a = (1 - sin phi) / (1 + sin phi))")
         if 3.0 * mat["p_seed"] <= mat["p_tol"]:
             chk.fail("material", "p_seed", f"3*p_seed = {3.0 * mat['p_seed']:.6g} Pa <= p_tol = "
                                            f"{mat['p_tol']:g} Pa: the seed would be cut again (SPEC 3.5)")

@@ -130,3 +130,52 @@ def apply_tension_cutoff(sigma_h, p_tol, p_seed):
                 sigma_h[p, k] = 0.0
             count += 1
     return count
+
+
+@njit(cache=True, fastmath=False)
+def apply_rankine_cutoff(sigma_h, p_tol, p_seed, k_a):
+    """Cut-off that keeps the major compression (docs/rest_state.md, "toe").
+
+    For each cut-off point of sigma_h [n,6] (``needs_cutoff``) with principal
+    values l1 <= l2 <= l3 (l1 the most compressive): if l1 < -p_tol, every
+    tensile principal value is replaced by k_a l1, the least compression the
+    friction angle allows beside l1 (active Rankine state,
+    k_a = (1 - sin phi) / (1 + sin phi)); the principal directions and the
+    compressive values are kept. Otherwise (no compression to keep, or a
+    non-finite stress) the point is reset to the seed -p_seed I as in
+    ``apply_tension_cutoff``. Returns (clipped, reset) counts.
+    """
+    clipped = 0
+    reset = 0
+    t33 = np.empty((3, 3))
+    for p in range(sigma_h.shape[0]):
+        v6 = sigma_h[p]
+        if not needs_cutoff(v6, p_tol):
+            continue
+        finite = True
+        for k in range(6):
+            if not math.isfinite(v6[k]):
+                finite = False
+        keep = False
+        if finite:
+            to_33(v6, t33)
+            lam, vec = np.linalg.eigh(t33)       # ascending: lam[0] most compressive
+            if lam[0] < -p_tol:
+                keep = True
+                for k in range(1, 3):
+                    if lam[k] > 0.0:
+                        lam[k] = k_a * lam[0]
+                for i in range(3):
+                    for j in range(3):
+                        t33[i, j] = (vec[i, 0] * lam[0] * vec[j, 0] + vec[i, 1] * lam[1] * vec[j, 1]
+                                     + vec[i, 2] * lam[2] * vec[j, 2])
+                from_33(t33, v6)
+        if keep:
+            clipped += 1
+        else:
+            for k in range(3):
+                v6[k] = -p_seed
+            for k in range(3, 6):
+                v6[k] = 0.0
+            reset += 1
+    return clipped, reset

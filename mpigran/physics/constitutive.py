@@ -7,6 +7,8 @@ imported lazily so a scene compiles only its own material.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -53,6 +55,12 @@ class GranularStage:
         self.rho_max = mat["rho_s"] / (1.0 + mat["e_min"])
         self.counts = {"tension_cutoff": 0, "cap_e_max": 0, "cap_e_min": 0}
         self.igs = bool(mat["intergranular_strain"])
+        # "rankine" keeps the major compression of a stretched point (docs/rest_state.md)
+        self.k_a = None
+        if mat["tension_cutoff"] == "rankine":
+            s = math.sin(mat["phi"])
+            self.k_a = (1.0 - s) / (1.0 + s)
+            self.counts["cutoff_seed_resets"] = 0
         if self.igs:
             self.counts["igs_clipped"] = 0
 
@@ -76,9 +84,16 @@ class GranularStage:
         viscous_part(p.owned("sigma"), p.owned("sigma_h"), self.sigma_v)
 
     def after_stage(self, p):
-        from ..materials.hypoplastic import apply_tension_cutoff
-        self.counts["tension_cutoff"] += int(apply_tension_cutoff(
-            p.owned("sigma_h"), self.mat["p_tol"], self.mat["p_seed"]))
+        if self.k_a is None:
+            from ..materials.hypoplastic import apply_tension_cutoff
+            self.counts["tension_cutoff"] += int(apply_tension_cutoff(
+                p.owned("sigma_h"), self.mat["p_tol"], self.mat["p_seed"]))
+        else:
+            from ..materials.hypoplastic import apply_rankine_cutoff
+            clipped, reset = apply_rankine_cutoff(p.owned("sigma_h"), self.mat["p_tol"],
+                                                  self.mat["p_seed"], self.k_a)
+            self.counts["tension_cutoff"] += int(clipped + reset)
+            self.counts["cutoff_seed_resets"] += int(reset)
         from .stage_kernels import cap_density_and_total_stress
         sv = getattr(self, "sigma_v", None)
         rebuild = sv is not None and len(sv) == p.n_owned     # else: no evaluation yet, caps only
