@@ -180,7 +180,7 @@ class Simulation:
         self.t += dt
         self.step += 1
         while self.events and self.t >= self.events[0][0] - 1e-12 * max(1.0, abs(self.t)):
-            self.events.pop(0)[1](self, self.p)
+            self.events.pop(0)[1](self.p, self.scene.walls)
         t0 = time.perf_counter()
         self.halo.migrate(self.p)
         self.evaluate.timers.add("halo", t0)
@@ -211,14 +211,7 @@ class Simulation:
 
     def _wall_speed_bound(self):
         """max |v| a wall particle can reach (full ramp), reduced over ranks; 0 without walls."""
-        walls = self.scene.walls
-        if walls is None:
-            return float(self.reducer.max(0.0))
-        from .particles import WALL
-        x = self.p.owned("x")[self.p.owned("kind") == WALL]
-        v = walls.motion.velocity(x, 1e300) if len(x) else np.zeros((0, self.scene.dim))
-        loc = float(np.sqrt((v * v).sum(axis=1)).max()) if len(v) else 0.0
-        return float(self.reducer.max(loc))
+        return float(self.reducer.max(self.evaluate.walls.speed_bound(self.p)))
 
     def _pair_skin(self, dt):
         """Skin (m) of this step's pair list, or None: search at every evaluation.

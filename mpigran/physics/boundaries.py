@@ -26,10 +26,7 @@ from numba import njit
 from ..kernels import pair_r2, w_c6
 from ..particles import GRANULAR, WALL
 
-# SPEC section 5 defaults (documented in docs/walls.md):
-R0_OVER_DX = 0.8      # repulsion range r0 = 0.8 dx
-P1 = 12.0             # repulsive exponent (Monaghan 1994, Lennard-Jones type)
-P2 = 4.0              # attractive exponent; f = 0 at r = r0
+# The repulsion constants' defaults are physics/walls.py's (R0_OVER_DX, P1, P2).
 
 
 @njit(cache=True, fastmath=False)

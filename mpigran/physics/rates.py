@@ -27,10 +27,10 @@ import time
 import numpy as np
 
 from ..neighbours import NeighbourGridError, PairFinder
-from ..particles import WALL
 from .pairs import finish_pass1, momentum, pair_kernel, pass1
 from .renormalisation import renormalise
-from .stage_kernels import add_gravity, freeze_wall_rates, reset_fixed_walls
+from .stage_kernels import add_gravity
+from .walls import wall_set
 
 GHOST_FIELDS = ["x", "v", "rho", "m", "kind", "id"]
 
@@ -63,13 +63,9 @@ class RateEvaluator:
         self._skin = None             # this step's pair-list skin (m); None: search every call
         self._reuse = False           # a list of this step exists and may be reused
         self.n_builds = 0             # pair searches done (for tests and the benchmark)
-        self.walls = scene.walls
-        if self.walls is not None:
-            # Only scenes with walls import (and so compile) the wall kernels.
-            from . import boundaries
-            self._bnd = boundaries
-            self._wi = self._wj = np.empty(0, np.int32)   # wall-granular pair sub-list
-            self._ww = np.empty(0)
+        # the scene's wall bodies (a scene without walls gets hooks that do nothing)
+        self.walls = wall_set(scene.walls, scene.dim, scene.h, self.gravity, halo, self.timers,
+                              numerics["wall_repulsion"])
 
     def _scratch(self, n):
         if n != self._scratch_n:
@@ -122,18 +118,7 @@ class RateEvaluator:
         t0 = tm.add("neighbours", t0)
 
         n = p.n_owned
-        if self.walls is not None:
-            # SPEC 5: no-slip wall velocity mirrored about the rigid wall motion,
-            # then pushed to the ghosts of the other ranks.
-            if len(self._wi) < len(pi):
-                self._wi, self._wj = np.empty(len(pi), np.int32), np.empty(len(pi), np.int32)
-                self._ww = np.empty(len(pi))
-            nw = self._bnd.wall_pairs(pi, pj, p.x, self.h, p.kind, self._wi, self._wj, self._ww)
-            wi, wj, ww = self._wi[:nw], self._wj[:nw], self._ww[:nw]
-            u, c, om = self.walls.motion.rigid(t, self.dim)
-            self._bnd.wall_velocity(wi, wj, ww, p.kind, p.x, p.v, n, u, c, om, p.v)
-            self.halo.refresh(p, ["v"])
-            t0 = tm.add("walls", t0)
+        t0 = self.walls.velocity(p, pi, pj, t, t0)     # dummy velocities, ghosts refreshed
         self._scratch(n)
         pass1(pi, pj, p.x, p.v, p.m, p.rho, self.h, n, self.A, self.Lt, self.G, self._vol)
         t0 = tm.add("rates", t0)
@@ -150,52 +135,25 @@ class RateEvaluator:
 
         self.material.update(p)
         kind = p.owned("kind")
-        if self.walls is not None:
-            freeze_wall_rates(p.owned("drho"), p.owned("dsigma_h"), kind)
+        self.walls.freeze_rates(p)
         t0 = tm.add("constitutive", t0)
         if not sc.momentum:
             return
         recon = self.num["alpha_non_affine"] > 0
         self.halo.refresh(p, ["sigma", "L"] if recon else ["sigma"])
         t0 = tm.add("halo", t0)
-        if self.walls is not None:
-            g_minus_a = self._g_minus_a(p, t)
-            self._bnd.wall_stress(wi, wj, ww, p.kind, p.x, p.rho, p.sigma, n, g_minus_a)
-            t0 = tm.add("walls", t0)
-            self.halo.refresh(p, ["sigma"])
-            t0 = tm.add("halo", t0)
+        t0 = self.walls.stress(p, t, t0)               # dummy stresses, ghosts refreshed
         dv = p.owned("dv")
         momentum(pi, pj, p.x, p.v, p.m, p.rho, p.sigma, self.num["c"], self.h,
                  self.num["alpha_av"], self.num["beta_av"], n, dv, p.L if recon else None,
                  self.num["alpha_non_affine"])
         t0 = tm.add("rates", t0)
-        if self.walls is not None and self.num["wall_repulsion"]:
-            wl = self.walls
-            self._bnd.wall_repulsion(wi, wj, p.kind, p.x, wl.r0, wl.strength, wl.p1, wl.p2, n, dv)
-            t0 = tm.add("walls", t0)
+        t0 = self.walls.repulse(p, dv, t0)
         add_gravity(dv, self.gravity, kind)     # walls / imposed particles do not accelerate
         tm.add("rates", t0)
 
-    def _g_minus_a(self, p, t):
-        """g - a_wall(x) [n_owned, dim] for the hydrostatic wall-stress correction (SPEC 5)."""
-        motion = self.walls.motion
-        n = p.n_owned
-        if motion.kind != "fixed":
-            return self.gravity - motion.acceleration(p.owned("x"), t)
-        if getattr(self, "_g_tiled", None) is None or len(self._g_tiled) != n:
-            self._g_tiled = np.ascontiguousarray(np.broadcast_to(self.gravity, (n, self.dim)))
-        return self._g_tiled
-
     def place_walls(self, p, t):
-        """Prescribed wall positions x_b(t) from x_ref (never incremental: no drift)."""
-        if self.walls is None:
-            return
-        if self.walls.motion.kind == "fixed":
-            reset_fixed_walls(p.owned("x"), p.owned("x_ref"), p.owned("kind"))
-            return
-        wall = p.owned("kind") == WALL
-        if wall.any():
-            p.owned("x")[wall] = self.walls.motion.position(p.owned("x_ref")[wall], t)
+        self.walls.place(p, t)
 
     def regularise(self, p):
         """First-order MLS filter of sigma_h (SPEC 2.3); returns the skipped count."""

@@ -32,10 +32,10 @@ class Scene:
     gravity: np.ndarray                       # [dim] m/s^2
     imposed_velocity: Optional[Callable] = None   # (x[n,dim], t) -> v[n,dim]
     velocity_gradient: Optional[Callable] = None  # t -> L (3,3), imposed scenes
-    walls: object = None                      # wall description (scenes with walls)
+    walls: list = field(default_factory=list)  # [physics.walls.WallBody], each with its own motion
     recorder: object = None                   # per-step scene diagnostics (optional)
     t_start: float = 0.0                      # s, simulation start (settling before 0)
-    events: list = field(default_factory=list)    # [(t, fn(sim, p))] one-off actions
+    events: list = field(default_factory=list)    # [(t, fn(p, walls))] one-off actions on particles and walls
     postprocess: Optional[Callable] = None    # (run_dir, job) -> dict, rank 0 after the run
     needs_fields: tuple = ()                  # snapshot fields the post-processing reads
     info: dict = field(default_factory=dict)  # scene facts for the log / summary

@@ -15,12 +15,13 @@ import numpy as np
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene, cells_along
-from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
+from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, geostatic_stress, particles
 from .segments import Segments, lattice
 
 
 def setup(job):
     from ..physics.wall_motion import WallMotion
+    from ..physics.walls import wall_body
     sc, mat = job["scene"], job["material"]
     dim, dx, h, nw = prologue(sc)
     W, H, Lf = sc["pile_width"], sc["pile_height"], sc["floor_length"]
@@ -45,21 +46,20 @@ def setup(job):
         lattice(l, (nw, nh), (-nw * dx, 0.0), dx), WALL, rho, dx, dim))
     segs.add("gate", nw * nh, lambda l: particles(
         lattice(l, (nw, nh), (W, 0.0), dx), WALL, rho, dx, dim))
-    gate_lo, gate_hi = segs.id_range("gate")
 
-    def remove_gate(sim, p):
+    def remove_gate(p, walls):
         """t = 0: park the gate beyond the floor end (instant removal)."""
-        ids = p.owned("id")
-        sel = (ids >= gate_lo) & (ids < gate_hi)
+        gate = next(b for b in walls if b.name == "gate")
+        sel = gate.holds(p.owned("id"))
         for f in ("x", "x_ref"):
             p.owned(f)[sel, 0] += park - W
         p.owned("v")[sel] = 0.0
 
     domain = Domain((-nw * dx - 1e-9, -nw * dx - 1e-9),
                     (park + 2 * nw * dx, nh * dx + 3.0 * H), (False, False))
-    walls = default_walls(sc, mat, dx, H, WallMotion(kind="fixed", velocity=np.zeros(dim),
-                                                     center=np.zeros(dim), omega=0.0,
-                                                     ramp_time=0.0, start_time=0.0))
+    fixed = WallMotion(kind="fixed", velocity=np.zeros(dim), center=np.zeros(dim), omega=0.0,
+                       ramp_time=0.0, start_time=0.0)
+    walls = [wall_body(name, segs.id_range(name), fixed, dx, g, H) for name in ("floor", "back_wall", "gate")]
     return Scene(
         name="collapse", dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
         recorder=motion_recorder(),

@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene
-from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
+from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, geostatic_stress, particles
 from .segments import Segments
 
 
@@ -47,12 +47,14 @@ def ring_layout(R, dx, nw, z_f):
 
 def setup(job):
     from ..physics.wall_motion import WallMotion
+    from ..physics.walls import wall_body
     sc, mat = job["scene"], job["material"]
     dim, dx, h, nw = prologue(sc)
     R, g = sc["radius"], sc["g"]
     rho = bulk_density(mat)
     z_f = fill_level(R, sc["fill"])
     segs = Segments()
+    wall_ids = None
     for i, (r, a, n, kind) in enumerate(ring_layout(R, dx, nw, z_f)):
         def make(local, r=r, a=a, n=n, kind=kind):
             ang = -a + (local + 0.5) * (2 * a / n)             # angle from the bottom
@@ -63,7 +65,9 @@ def setup(job):
             d = particles(x, kind, rho, dx, dim, sig)
             d["m"][:] = rho * dx * (2 * a * r / n)            # ring cell area x rho
             return d
-        segs.add(f"{'granular' if kind == GRANULAR else 'wall'}_{i}", n, make)
+        off = segs.add(f"{'granular' if kind == GRANULAR else 'wall'}_{i}", n, make)
+        if kind == WALL:                                      # the wall rings follow the granular ones
+            wall_ids = (off if wall_ids is None else wall_ids[0], off + n)
     ext = R + (nw + 3) * dx
     domain = Domain((-ext, -ext), (ext, ext), (False, False))
     motion = WallMotion(kind="rotate", velocity=np.zeros(dim), center=np.zeros(dim),
@@ -74,7 +78,7 @@ def setup(job):
         recorder=motion_recorder(frame=motion),
         fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS + ("L",), postprocess=_postprocess, generate=segs.generate, material="granular",
         momentum=True, gravity=np.array([0.0, -g]),
-        walls=default_walls(sc, mat, dx, R, motion),
+        walls=[wall_body("drum", wall_ids, motion, dx, g, R)],
         info={"radius": R, "fill_level": z_f, "omega": sc["omega"], "rho0": rho,
               "n_granular": n_gran, "settle_time": sc["settle_time"]},
     )

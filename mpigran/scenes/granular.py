@@ -1,8 +1,6 @@
 """Pieces shared by the gravity-driven granular scenes (column, incline, collapse, drum)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..particles import GRANULAR, WALL
@@ -13,16 +11,6 @@ FIELDS = ["v", "rho", "sigma_h", "sigma", "L", "drho", "dv", "dsigma_h",
 EVOLVED = ["x", "v", "rho", "sigma_h"]
 # Snapshot fields the scenes' post-processing reads (added to output.fields).
 NEEDS = ("kind", "m", "x", "v", "rho", "e", "sigma", "sigma_h")
-
-
-@dataclass
-class Walls:
-    """Walls of a scene: one rigid motion for all wall particles (SPEC 5)."""
-    motion: object          # physics.wall_motion.WallMotion
-    r0: float               # m, repulsion range (~0.8 dx)
-    strength: float         # m^2/s^2, repulsion D (~ g x scene height)
-    p1: int = 12
-    p2: int = 4
 
 
 def prologue(sc):
@@ -64,11 +52,6 @@ def particles(x, kind, rho, dx, dim, sigma_h=None):
     return {"kind": np.full(n, kind, np.int8), "x": x, "x_ref": x.copy(),
             "v": np.zeros_like(x), "rho": np.full(n, rho), "m": np.full(n, rho * dx ** dim),
             "sigma_h": np.zeros((n, 6)) if sigma_h is None else sigma_h}
-
-
-def default_walls(sc, mat, dx, height, motion):
-    """SPEC 5 defaults: repulsion range 0.8 dx, strength g x scene height."""
-    return Walls(motion=motion, r0=0.8 * dx, strength=sc["g"] * height)
 
 
 def motion_recorder(every=10, frame=None, front_axis=0):

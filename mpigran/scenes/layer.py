@@ -14,12 +14,13 @@ import numpy as np
 from ..domain import Domain
 from ..particles import GRANULAR, WALL
 from .base import Scene, cells_along
-from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, default_walls, geostatic_stress, particles
+from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_density, geostatic_stress, particles
 from .segments import Segments, lattice
 
 
 def setup(job):
     from ..physics.wall_motion import WallMotion
+    from ..physics.walls import wall_body
     sc, mat = job["scene"], job["material"]
     dim, dx, h, nw = prologue(sc)
     H = sc["height"]
@@ -54,9 +55,9 @@ def setup(job):
         recorder=motion_recorder(),
         fields=FIELDS, evolved=EVOLVED, needs_fields=NEEDS, generate=segs.generate, material="granular",
         momentum=True, gravity=gravity,
-        walls=default_walls(sc, mat, dx, H, WallMotion(kind="fixed", velocity=np.zeros(dim),
-                                                        center=np.zeros(dim), omega=0.0,
-                                                        ramp_time=0.0, start_time=0.0)),
+        walls=[wall_body("floor", segs.id_range("floor"), WallMotion(
+            kind="fixed", velocity=np.zeros(dim), center=np.zeros(dim), omega=0.0,
+            ramp_time=0.0, start_time=0.0), dx, g, H)],
         postprocess=_postprocess,
         info={"height": H, "length": Lx, "theta_deg": math.degrees(theta), "rho0": rho,
               "granular_ids": segs.id_range("granular"), "n_granular": nx * nz},

@@ -4,7 +4,8 @@ import pytest
 
 from mpigran.neighbours import find_pairs
 from mpigran.particles import GRANULAR, WALL
-from mpigran.physics.boundaries import P1, P2, R0_OVER_DX, wall_repulsion, wall_stress, wall_velocity
+from mpigran.physics.boundaries import wall_repulsion, wall_stress, wall_velocity
+from mpigran.physics.walls import P1, P2, R0_OVER_DX
 from mpigran.physics.pairs import pair_kernel
 from mpigran.physics.wall_motion import WallMotion
 
