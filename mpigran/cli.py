@@ -151,6 +151,9 @@ def build_parser():
 
 
 def main(argv=None):
+    if (sys.argv[1:] if argv is None else list(argv))[:1] == ["run"]:
+        from .stopsignal import install   # SIGTERM / SIGUSR1 in start-up: checkpoint, not death
+        install()
     args = build_parser().parse_args(argv)
     return args.func(args)
 

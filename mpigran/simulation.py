@@ -24,6 +24,7 @@ from .particles import Particles
 from .physics.constitutive import make_stage
 from .physics.rates import RateEvaluator
 from .scenes import setup_scene
+from .stopsignal import take as startup_signal
 from .timestep import StabilityError, check_fixed_dt, check_wave_speed, local_dt
 from .outputs import OutputFields
 from .guards import check_state
@@ -39,6 +40,7 @@ class _SignalFlag:
                 signal.signal(s, self._handler)
             except (ValueError, OSError):   # not in the main thread
                 pass
+        self.raised = self.raised or startup_signal()   # one received in start-up (stopsignal.py)
 
     def _handler(self, signum, frame):
         self.raised = signum
