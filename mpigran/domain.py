@@ -2,7 +2,7 @@
 
 ``lo``/``hi`` bound the region particles may occupy; along a periodic axis
 positions wrap into [lo, hi) and the faces are a neighbour relation handled
-by the halo exchange (SPEC section 5, DESIGN property 3).
+by the halo exchange (design property 3, docs/parallel.md).
 """
 from __future__ import annotations
 

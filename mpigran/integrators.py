@@ -4,7 +4,7 @@ Each evolved field phi has a rate field F (``EVOLVED`` pairs); a scheme is a
 short table of stage updates expressed on (phi^n, F_1, F_2). Both schemes
 here use two rate evaluations per step and are second order:
 
-* ``predictor_corrector`` (SPEC section 4, Monaghan / SPHysics):
+* ``predictor_corrector`` (docs/method/time_stepping.md §1, Monaghan / SPHysics):
       phi*     = phi^n + dt/2 F(phi^n)
       phi**    = phi^n + dt/2 F(phi*)
       phi^n+1  = 2 phi** - phi^n   (= phi^n + dt F(phi*): the midpoint rule)

@@ -1,4 +1,4 @@
-"""Wendland C6 smoothing kernel with support radius 2h (SPEC section 2.1).
+"""Wendland C6 smoothing kernel with support radius 2h (docs/method/kernel_and_operators.md §1).
 
 With q = r/h in [0, 2]:
 
@@ -23,7 +23,7 @@ SUPPORT = 2.0   # support radius in units of h
 
 @njit(cache=True, fastmath=False)
 def alpha_d(h, dim):
-    """Normalisation alpha_d of SPEC 2.1: 78/(28 pi h^2) in 2-D, 1365/(512 pi h^3) in 3-D."""
+    """Normalisation alpha_d (kernel_and_operators.md §1): 78/(28 pi h^2) in 2-D, 1365/(512 pi h^3) in 3-D."""
     if dim == 2:
         return 78.0 / (28.0 * math.pi * h * h)
     return 1365.0 / (512.0 * math.pi * h * h * h)

@@ -13,7 +13,7 @@ ghost-ghost pairs are never listed. Pairs come grouped by ``pi`` in cell
 order, so with cell-ordered owned rows (``cell_order``) the pair passes walk
 memory nearly sequentially and can keep row i's sums in registers.
 
-A particle flung far away must not make the grid huge (SPEC section 7): if
+A particle flung far away must not make the grid huge (docs/method/robustness.md): if
 the grid would exceed max(4 n, 1e6) cells, ``NeighbourGridError`` names the
 row and position of the outermost particle (the caller maps row -> global id).
 """

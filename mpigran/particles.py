@@ -10,7 +10,7 @@ Fields are declared in ``FIELDS`` with their per-particle shape and unit; a
 scene allocates only the fields it needs (``Particles(dim, names)``).
 Symmetric tensors are stored in Voigt order ``VOIGT = (xx, yy, zz, yz, xz,
 xy)`` as 6 components in 2-D and 3-D alike (2-D is plane strain in x-z: the
-constitutive code is written once for 3x3 tensors; SPEC section 0).
+constitutive code is written once for 3x3 tensors; docs/method.md §1).
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ import numpy as np
 
 # Particle kinds (``kind`` field).
 GRANULAR = 0   # material particle, momentum solved (or element-test particle)
-WALL = 1       # dummy boundary particle with prescribed motion (SPEC section 5)
+WALL = 1       # dummy boundary particle with prescribed motion (docs/walls.md)
 IMPOSED = 2    # velocity imposed from the job, e.g. element-test buffer layers
 
 GROWTH = 1.25      # capacity factor when rows run out

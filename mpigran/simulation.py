@@ -1,6 +1,6 @@
 """The run: job -> particles on every rank -> step loop -> output.
 
-The step is a recipe (DESIGN.md property 4):
+The step is a recipe (design property 4, docs/architecture.md):
 
     scheme(evaluate, after_stage)      # predictor-corrector / Heun, 2 evaluations
     halo.migrate()                     # particles to their spatial owner
@@ -312,7 +312,7 @@ class Simulation:
                 f"the particle with the largest acceleration is named above")
 
     def _report_limiting_particle(self):
-        """SPEC 3.5: name the particle that stalls the step (global id, position, |a|, stress)."""
+        """docs/method/time_stepping.md §5: name the particle that stalls the step (global id, position, |a|, stress)."""
         p = self.p
         a = np.sqrt(np.einsum("nd,nd->n", p.owned("dv"), p.owned("dv"))) if p.has("dv") and p.n_owned \
             else np.zeros(p.n_owned)

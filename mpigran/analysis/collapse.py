@@ -1,4 +1,4 @@
-"""Pile collapse (SPEC 6.4): run-out and height vs time, time to rest, creep,
+"""Pile collapse (docs/method/scenes.md §4): run-out and height vs time, time to rest, creep,
 final profile, equivalent-viscosity field and the dynamic stress share at tracked particles."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Granular column at rest: sigma_zz against the overburden, K0, zig-zag indicator (SPEC 2.3, 5)."""
+"""Granular column at rest: sigma_zz against the overburden, K0, zig-zag indicator (docs/method/stabilisers.md §2, docs/walls.md §1.3)."""
 from __future__ import annotations
 
 import os
@@ -24,7 +24,7 @@ def layer_means(snap, dx, nz):
 
 
 def zigzag(szz_layers):
-    """Max second difference of layer-averaged sigma_zz over max |sigma_zz| (SPEC 2.3)."""
+    """Max second difference of layer-averaged sigma_zz over max |sigma_zz| (stabilisers.md §2)."""
     d2 = np.abs(szz_layers[2:] - 2 * szz_layers[1:-1] + szz_layers[:-2])
     return float(d2.max() / np.abs(szz_layers).max()) if len(d2) else 0.0
 

@@ -1,4 +1,4 @@
-"""Rotating drum (SPEC 6.5): first avalanche, steady flowing depth and surface inclination.
+"""Rotating drum (docs/method/scenes.md §5): first avalanche, steady flowing depth and surface inclination.
 
 Method (time-averaged over the steady period, after the first avalanche + 1 s):
 * free surface: per chord bin, the highest granular particle (+ dx/2);

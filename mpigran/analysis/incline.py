@@ -1,4 +1,4 @@
-"""Steady incline flow: profiles against the analytic solutions of SPEC 6.3 (eqs. 34-36).
+"""Steady incline flow: profiles against the analytic solutions of paper eqs. 34-36 (docs/method/scenes.md §3).
 
     A (dv/dz)^2 = B (H - z),  A = (1 - mu / tan alpha_i) k_v,  B = rho g (sin theta - mu cos theta)
     v_x(z) = (2/3) sqrt(B/A) (H^1.5 - (H - z)^1.5)
@@ -105,7 +105,7 @@ def analyse(run_dir, job, average_last=AVERAGE_LAST):
     if plt is None:
         out["plots"] = "skipped (matplotlib not installed)"
         return out
-    Hn, vscale = H, math.sqrt(g * H) * (1.1e-3 / H)           # SPEC 6.3 dimensionless form
+    Hn, vscale = H, math.sqrt(g * H) * (1.1e-3 / H)           # scenes.md §3 dimensionless form
     fig, ax = plt.subplots(1, 3, figsize=(12, 4))
     ax[0].plot(prof["vx"] / vscale, prof["z"] / Hn, "o", ms=3, label="SPH")
     ax[0].plot(rows_an["model"] / vscale, prof["z"] / Hn, "-", label=f"analytic, mu_ss={mu_ss:.4f}")

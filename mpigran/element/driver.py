@@ -1,11 +1,11 @@
-"""Stress-point driver: one material point under an imposed L(t) (SPEC 3, 6.1-6.2).
+"""Stress-point driver: one material point under an imposed L(t) (docs/method/constitutive_model.md; docs/method/scenes.md §1-2).
 
 The 6 Voigt components of T = sigma_h are integrated with
 scipy.integrate.solve_ivp (default Radau: the stress ODE is stiff, stiffness
-~ max|c_k| ||D||, SPEC 3.5). The total stress sigma_h + sigma_v(D) is
-evaluated at the output times (sigma_v is algebraic, SPEC 3.3).
+~ max|c_k| ||D||, docs/method/constitutive_model.md §7). The total stress sigma_h + sigma_v(D) is
+evaluated at the output times (sigma_v is algebraic, docs/method/constitutive_model.md §1).
 
-Tension cut-off (SPEC 3.5) is a terminal *event*: integration stops exactly
+Tension cut-off (docs/method/constitutive_model.md §6.2) is a terminal *event*: integration stops exactly
 where tr T = -p_tol or the largest principal stress reaches 0, T is reset to
 the seed -p_seed I and integration restarts. Because eq. 3 is homogeneous of
 degree 1 in D and the element scenes keep the direction of L fixed, T depends

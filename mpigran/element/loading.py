@@ -1,4 +1,4 @@
-"""Imposed velocity gradients and initial stress of element scenes (SPEC 6.1-6.2).
+"""Imposed velocity gradients and initial stress of element scenes (docs/method/scenes.md §1-2).
 
 Kinds (scene["kind"]):
 - ``simple_shear``: v_x = rate z, L_xz = scene["shear_rate"] (1/s).

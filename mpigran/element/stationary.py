@@ -1,4 +1,4 @@
-"""Stationary state of isochoric simple shear (SPEC 6.3).
+"""Stationary state of isochoric simple shear (docs/method/scenes.md §3).
 
 Eq. 3 is homogeneous of degree 1 in T, so under a fixed L only the stress
 *direction* N = T / |tr T| has an attractor; for a given I_e the magnitude
@@ -92,7 +92,7 @@ def stationary_state(material: dict) -> dict:
 
 
 def e_ss(material: dict, s_pa: float, i_ss=None, prm=None) -> float:
-    """Stationary void ratio at stress measure s = |tr T| (Pa), SPEC 6.3."""
+    """Stationary void ratio at stress measure s = |tr T| (Pa), docs/method/scenes.md §3."""
     if prm is None:
         prm = pack(material)
     if i_ss is None:

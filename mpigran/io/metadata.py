@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import __version__
 
-# Units of output fields (SI, SPEC section 0); per-dataset attribute "unit".
+# Units of output fields (SI, docs/method.md §1); per-dataset attribute "unit".
 UNITS = {
     "id": "1", "kind": "1", "m": "kg (2-D: kg/m)", "x": "m", "x3": "m",
     "v": "m/s", "v3": "m/s", "rho": "kg/m^3", "e": "1 (void ratio)", "p": "Pa",

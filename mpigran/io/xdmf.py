@@ -3,7 +3,7 @@
 Serial (rank 0 only). One temporal collection; each snapshot is a Polyvertex
 grid (one vertex cell per particle, connectivity = the ``id`` dataset) whose
 geometry is the 3-component position (``x3`` in 2-D, where x holds (x, z),
-SPEC section 0; ``x`` in 3-D). Attributes reference datasets
+docs/method.md §1; ``x`` in 3-D). Attributes reference datasets
 by relative path ``snapshots/snap_XXXXXXXX.h5:/name``. The file is rewritten
 through a temporary name and ``os.replace`` so readers never see half of it.
 """

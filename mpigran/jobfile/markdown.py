@@ -70,10 +70,10 @@ byte-order mark is accepted), and consistency:
 - an empty `output.path`;
 - a periodic box length (`periodic` below) shorter than two kernel support
   radii, 2 * (2h) with h = h_over_dx * dx, or a particle meets its own image twice;
-- `wall_layers * dx` thinner than the kernel support 2h (SPEC 5);
+- `wall_layers * dx` thinner than the kernel support 2h (docs/walls.md §1);
 - collapse `floor_length` < `pile_width`;
 - `e0 < e_min` or `e0 > e_max`; `3 * p_seed <= p_tol` (the seed would be cut
-  again, SPEC 3.5);
+  again, method/constitutive_model.md §6.2);
 - a material key of the other model (e.g. `E` with preset table4);
 - `output.interval > t_end` is allowed but warns.
 
@@ -117,7 +117,7 @@ def schema_markdown():
     for kind, keys in SCENE_KEYS.items():
         out += [f"### kind = \"{kind}\"\n", _table(keys), ""]
     out += ["## [material]\n", _table(MATERIAL_COMMON), "",
-            "### model = \"hypoplastic_bagnold\" (SPEC 3)\n", _table(MATERIAL_GRANULAR), "",
+            "### model = \"hypoplastic_bagnold\" (method/constitutive_model.md)\n", _table(MATERIAL_GRANULAR), "",
             "### model = \"elastic\"\n", _table(MATERIAL_ELASTIC), "",
             "### Presets (mpigran/materials/presets.py, job-file units)\n"]
     names = list(PRESETS)

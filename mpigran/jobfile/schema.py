@@ -7,11 +7,11 @@ Each key is a ``Key(type, default, unit, range, choices, help, periodic)``:
   material preset); ``DERIVED`` (computed from other keys at resolution,
   rule in ``help``); ``None`` (optional, stays unset when omitted).
 - ``unit``: unit as written in the job file (p3, q3 in 1/kPa and *_deg in
-  degrees are converted to SI when the job is resolved, SPEC section 0).
+  degrees are converted to SI when the job is resolved, docs/method.md §1).
 - ``range``: interval in math notation, e.g. "(1, 3]", "[0, inf)"; "" = any.
 - ``choices``: allowed values (for list[str]: allowed elements).
 - ``periodic``: the key is the length of a periodic box axis, so it must be
-  at least two kernel support radii, 2 * (2 h) (SPEC 2.1: support 2h), or a
+  at least two kernel support radii, 2 * (2 h) (docs/method/kernel_and_operators.md §1), or a
   particle would meet its own periodic image twice.
 
 [scene].kind selects one extra table SCENE_KEYS[kind], validated in the
@@ -47,14 +47,14 @@ SCENE_KINDS = ("elastic_pulse", "simple_shear", "annular_shear", "incline",
                "collapse", "drum", "column")
 
 _WALLS = Key("int", 4, "", "[1, inf)", help="layers of wall (dummy) particles; "
-             "must be at least 2h thick (SPEC 5)")
+             "must be at least 2h thick (walls.md §1)")
 
 SCENE_COMMON = {
     "kind": Key("str", REQUIRED, choices=SCENE_KINDS, help="which scene to build"),
     "dim": Key("int", 2, choices=(2, 3), help="2 = plane strain in x-z, 3 = 3-D"),
     "dx": Key("float", REQUIRED, "m", "(0, inf)", help="initial particle spacing"),
     "h_over_dx": Key("float", 1.3, "", "(1, 3]", help="smoothing length h / dx "
-                     "(kernel support radius 2h, SPEC 2.1)"),
+                     "(kernel support radius 2h, method/kernel_and_operators.md §1)"),
     "g": Key("float", 9.81, "m/s^2", "[0, inf)", help="gravity magnitude"),
 }
 
@@ -68,14 +68,14 @@ SCENE_KEYS = {
     },
     "simple_shear": {
         "size": Key("float", 0.1, "m", "(0, inf)", periodic=True,
-                    help="side of the square sample, periodic along x (SPEC 6.1)"),
+                    help="side of the square sample, periodic along x (method/scenes.md §1)"),
         "shear_rate": Key("float", 0.01, "1/s", help="imposed L_xz: v_x = shear_rate * z"),
         "p0": Key("float", 1e5, "Pa", "(0, inf)", help="initial mean pressure"),
         "K0": Key("float", 1.0, "", "(0, 2]", help="initial horizontal/vertical stress ratio"),
     },
     "annular_shear": {
         "size": Key("float", 0.1, "m", "(0, inf)", periodic=True,
-                    help="side of the square sample, periodic along x (SPEC 6.2)"),
+                    help="side of the square sample, periodic along x (method/scenes.md §2)"),
         "p0": Key("float", 500.0, "Pa", "(0, inf)", help="initial mean pressure"),
         "K0": Key("float", 1.0, "", "(0, 2]", help="initial horizontal/vertical stress ratio"),
         "j0": Key("float", 10.0, "1/s", "[0, inf)", help="hold rate: v_x = 2 j(t) z"),
@@ -84,7 +84,7 @@ SCENE_KEYS = {
         "t_ramp": Key("float", 20.0, "s", "[0, inf)", help="duration of the linear ramp j0 -> j1"),
     },
     "incline": {
-        "height": Key("float", 0.03, "m", "(0, inf)", help="layer height H (SPEC 6.3)"),
+        "height": Key("float", 0.03, "m", "(0, inf)", help="layer height H (method/scenes.md §3)"),
         "length": Key("float", 0.03, "m", "(0, inf)", periodic=True,
                       help="length along the slope"),
         "theta_deg": Key("float", REQUIRED, "deg", "[0, 90)",
@@ -93,7 +93,7 @@ SCENE_KEYS = {
         "wall_layers": _WALLS,
     },
     "collapse": {
-        "pile_width": Key("float", 0.2, "m", "(0, inf)", help="initial pile width (SPEC 6.4)"),
+        "pile_width": Key("float", 0.2, "m", "(0, inf)", help="initial pile width (method/scenes.md §4)"),
         "pile_height": Key("float", 0.1, "m", "(0, inf)", help="initial pile height"),
         "floor_length": Key("float", 0.6, "m", "(0, inf)", help="floor length (>= pile_width)"),
         "settle_time": Key("float", 0.1, "s", "[0, inf)", help="settling time before release"),
@@ -124,7 +124,7 @@ MATERIAL_MODELS = ("hypoplastic_bagnold", "elastic")
 
 MATERIAL_COMMON = {
     "preset": Key("str", None, choices=MATERIAL_PRESETS,
-                  help="parameter table from mpigran.materials.presets (SPEC 6); "
+                  help="parameter table from mpigran.materials.presets (method/constitutive_model.md §9); "
                        "keys given in the job override it"),
     "model": Key("str", DERIVED, choices=MATERIAL_MODELS,
                  help='constitutive model; omitted: from the preset ("elastic" for preset '
@@ -142,27 +142,27 @@ MATERIAL_GRANULAR = {
     "e_min": Key("float", REQUIRED, "", "(0, inf)", help="minimum void ratio (eq. 6)"),
     "p1": Key("float", REQUIRED, help="e_crt = p1 + p2 exp(p3 s) (eq. 7)"),
     "p2": Key("float", REQUIRED, help="see p1"),
-    "p3": Key("float", REQUIRED, "1/kPa", help="see p1; s = |tr T| (SPEC 3.5); resolved to 1/Pa"),
+    "p3": Key("float", REQUIRED, "1/kPa", help="see p1; s = |tr T| (method/constitutive_model.md §3); resolved to 1/Pa"),
     "q1": Key("float", REQUIRED, help="a = q1 + q2 exp(q3 s) (eq. 7)"),
     "q2": Key("float", REQUIRED, help="see q1"),
     "q3": Key("float", REQUIRED, "1/kPa", help="see q1; resolved to 1/Pa"),
-    "k_v": Key("float", REQUIRED, "Pa s^2", "[0, inf)", help="Bagnold coefficient (SPEC 3.2)"),
+    "k_v": Key("float", REQUIRED, "Pa s^2", "[0, inf)", help="Bagnold coefficient (method/constitutive_model.md §4)"),
     "alpha_i_deg": Key("float", REQUIRED, "deg", "(0, 90)",
                        help="Bagnold internal angle (resolved also as alpha_i in rad)"),
     "phi_deg": Key("float", None, "deg", "(0, 90)",
                    help="friction angle, analytic targets only (resolved also as phi in rad)"),
     "rho_s": Key("float", REQUIRED, "kg/m^3", "(0, inf)", help="grain density; rho = rho_s / (1 + e)"),
     "e0": Key("float", REQUIRED, "", "(0, inf)", help="initial void ratio, e_min <= e0 <= e_max"),
-    "p_tol": Key("float", 1.0, "Pa", "(0, inf)", help="cut-off: tr T >= -p_tol resets T to the seed (SPEC 3.5)"),
+    "p_tol": Key("float", 1.0, "Pa", "(0, inf)", help="cut-off: tr T >= -p_tol resets T to the seed (method/constitutive_model.md §6.2)"),
     "p_seed": Key("float", 1.0, "Pa", "(0, inf)", help="seed state T = -p_seed I; needs 3 p_seed > p_tol"),
     "tension_cutoff": Key("str", "isotropic", choices=("isotropic", "rankine"),
                           help='"isotropic": a cut-off point is reset to the seed; "rankine": tensile '
                                'principal stresses are clipped to K_a times the major compression, '
                                'K_a from phi_deg (docs/rest_state.md)'),
-    "eps_crt": Key("float", 1e-3, "", "(0, inf)", help="guard e_crt >= e_min + eps_crt (SPEC 3.5)"),
-    "e_max": Key("float", 1.5, "", "(0, inf)", help="void-ratio cap (SPEC 3.5)"),
+    "eps_crt": Key("float", 1e-3, "", "(0, inf)", help="guard e_crt >= e_min + eps_crt (method/constitutive_model.md §6.3)"),
+    "e_max": Key("float", 1.5, "", "(0, inf)", help="void-ratio cap (method/constitutive_model.md §6.4)"),
     "gasified_trace": Key("float", 10.0, "Pa", "[0, inf)",
-                          help="isotropic sigma_v dropped where tr D > 0 and |tr sigma_h| < this (SPEC 3.2)"),
+                          help="isotropic sigma_v dropped where tr D > 0 and |tr sigma_h| < this (method/constitutive_model.md §4)"),
     "bagnold": Key("bool", True, help="include the collisional (Bagnold) stress"),
     # Intergranular strain (Niemunis & Herle 1997; docs/rest_state.md): an elastic range
     # for strain cycles smaller than igs_R, so resting bodies do not ratchet. Off: eq. 3 as is.
@@ -188,21 +188,21 @@ OUTPUT_FIELDS = ("id", "x", "v", "rho", "e", "sigma", "sigma_h", "p", "kind", "m
 SECTIONS = {
     "numerics": {
         "integrator": Key("str", "predictor_corrector",
-                          choices=("predictor_corrector", "kick_drift_kick"), help="time integrator (SPEC 4)"),
+                          choices=("predictor_corrector", "kick_drift_kick"), help="time integrator (method/time_stepping.md §1)"),
         "chi": Key("float", 0.1, "", "(0, 1]", help="Courant factor of eq. 30"),
         "c": Key("float", 80.0, "m/s", "(0, inf)", help="numerical sound speed (eq. 30, Pi_ij)"),
-        "c_from_state": Key("bool", True, help="raise c to the state's wave speed (SPEC 3.5)"),
-        "alpha_av": Key("float", 0.01, "", "[0, inf)", help="Monaghan viscosity alpha (SPEC 2)"),
+        "c_from_state": Key("bool", True, help="raise c to the state's wave speed (method/time_stepping.md §3)"),
+        "alpha_av": Key("float", 0.01, "", "[0, inf)", help="Monaghan viscosity alpha (method/stabilisers.md §1)"),
         "beta_av": Key("float", 0.0, "", "[0, inf)", help="Monaghan viscosity beta"),
         "alpha_non_affine": Key("float", 0.0, "", "[0, inf)",
                                 help="a second Monaghan Pi_ij on the velocity minus its linear part "
                                      "(damps particle-scale noise, not smooth flow; docs/rest_state.md)"),
-        "renormalise": Key("bool", True, help="corrected kernel gradient (SPEC 2.2)"),
+        "renormalise": Key("bool", True, help="corrected kernel gradient (method/kernel_and_operators.md §3)"),
         "renorm_det_min": Key("float", 0.1, "", "[0, inf)", help="fallback where det A_i < this"),
         "renorm_cond_max": Key("float", 1e3, "", "[1, inf)", help="fallback where cond A_i > this"),
         "dt": Key("float", 0.0, "s", "[0, inf)", help="fixed time step; 0 = adaptive"),
         "dt_floor_ratio": Key("float", 1e-3, "", "(0, 1)",
-                              help="stop when dt < this * initial dt (SPEC 3.5)"),
+                              help="stop when dt < this * initial dt (method/time_stepping.md §5)"),
         "dgamma_max": Key("float", 1e-4, "", "(0, inf)", help="strain increment per step, imposed-velocity scenes"),
         "c_s": Key("float", 0.5, "", "(0, inf)", help="stress-ODE stability factor, imposed-velocity scenes"),
         "visc_C": Key("float", 0.125, "", "(0, inf)", help="viscous limit dt <= C h^2 / nu"),
@@ -215,7 +215,7 @@ SECTIONS = {
                                  help="MLS filter weight: the Wendland kernel, or a linear hat (damps 2dx modes more)"),
         "regularise_cond_max": Key("float", 1e4, "", "(1, inf)",
                                    help="leave a particle unfiltered where cond(MLS moment matrix) exceeds this"),
-        "wall_repulsion": Key("bool", True, help="short-range wall repulsion (SPEC 5)"),
+        "wall_repulsion": Key("bool", True, help="short-range wall repulsion (walls.md §1.4)"),
         "pair_reuse": Key("bool", True, help="reuse the pair list of a step's first evaluation in its later ones (skin from the step's max speed; results equal to round-off)"),
     },
     "time": {

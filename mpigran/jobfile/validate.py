@@ -13,7 +13,7 @@ from .schema import (DERIVED, REQUIRED, MATERIAL_BY_MODEL, MATERIAL_COMMON,
                      MATERIAL_ELASTIC, MATERIAL_GRANULAR, SCENE_COMMON, SCENE_KEYS,
                      SECTION_ORDER, SECTIONS)
 
-PA_PER_KPA = 1e3   # 1/kPa -> 1/Pa: divide by 1e3 (SPEC 0; exact for decimal inputs, unlike * 1e-3)
+PA_PER_KPA = 1e3   # 1/kPa -> 1/Pa: divide by 1e3 (docs/method.md §1; exact for decimal inputs, unlike * 1e-3)
 # Particle spacings per axis: beyond this, lattice counts and the id arithmetic lose meaning
 # long before memory runs out (the particle count itself is checked against memory at run).
 MAX_CELLS_PER_AXIS = 1e9
@@ -215,7 +215,7 @@ def _consistency(chk, job):
                                    f"support radii 2*(2h) = {4.0 * h:.6g} m (h = h_over_dx*dx)")
     if "wall_layers" in table and sc["wall_layers"] * dx < 2.0 * h:
         chk.fail("scene", "wall_layers", f"{sc['wall_layers']} layers * dx = {sc['wall_layers'] * dx:.6g} m "
-                                         f"thinner than the kernel support 2h = {2.0 * h:.6g} m (SPEC 5)")
+                                         f"thinner than the kernel support 2h = {2.0 * h:.6g} m (docs/walls.md §1)")
     if sc["kind"] == "collapse" and sc["floor_length"] < sc["pile_width"]:
         chk.fail("scene", "floor_length", f"{sc['floor_length']!r} m shorter than pile_width "
                                           f"{sc['pile_width']!r} m")
@@ -232,7 +232,7 @@ def _consistency(chk, job):
                                                    "(K_a = (1 - sin phi) / (1 + sin phi))")
         if 3.0 * mat["p_seed"] <= mat["p_tol"]:
             chk.fail("material", "p_seed", f"3*p_seed = {3.0 * mat['p_seed']:.6g} Pa <= p_tol = "
-                                           f"{mat['p_tol']:g} Pa: the seed would be cut again (SPEC 3.5)")
+                                           f"{mat['p_tol']:g} Pa: the seed would be cut again (docs/method/constitutive_model.md §6.2)")
     rho = mat["rho"] if mat["model"] == "elastic" else mat["rho_s"] / (1.0 + mat["e0"])
     size = max([sc[k] for k, spec in table.items() if spec.unit == "m"] + [dx])
     stress = rho * sc["g"] * size

@@ -1,7 +1,7 @@
-"""Collisional stress: extended 3-D Bagnold rheology (SPEC 3.2, paper eq. 12).
+"""Collisional stress: extended 3-D Bagnold rheology (paper eq. 12; docs/method/constitutive_model.md §4).
 
 sigma_v = -(4 k_v / tan alpha_i) J2 I + 4 k_v sqrt(J2) D*,  J2 = 1/2 D*:D*.
-Algebraic in the current D (no history). Gasified-particle rule (SPEC 3.2):
+Algebraic in the current D (no history). Gasified-particle rule (docs/method/constitutive_model.md §4):
 the isotropic part is dropped where tr D > 0 and |tr sigma_h| < gasified_trace,
 because there it does negative work on a dilating particle and blows it up.
 """
@@ -40,7 +40,7 @@ def bagnold_stress(l33, k_v, tan_alpha_i, trace_sigma_h, gasified_trace, out33):
     # |tr D| ~ 1e-16 ||D|| of either sign, which must not switch the rule on and off
     norm_d = math.sqrt(2.0 * j2 + tr_d * tr_d / 3.0)
     if tr_d > DILATION_TOL * norm_d and abs(trace_sigma_h) < gasified_trace:
-        iso = 0.0                      # gasified and dilating (SPEC 3.2)
+        iso = 0.0                      # gasified and dilating (constitutive_model.md §4)
     dev = 4.0 * k_v * math.sqrt(j2)
     for i in range(3):
         for j in range(3):

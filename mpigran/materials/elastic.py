@@ -2,7 +2,7 @@
 
     dsigma/dt = 2 G D* + K tr(D) I + W sigma - sigma W
 
-with D = sym L, W = skew L, L[a, b] = dv_a/dx_b (SPEC section 0); the
+with D = sym L, W = skew L, L[a, b] = dv_a/dx_b (docs/method.md §1); the
 spin terms are those of the hypoplastic eq. 4, so wave-speed and rotation
 tests of the SPH machinery can run on a material with a known answer.
 Stress in Voigt order (xx, yy, zz, yz, xz, xy), tension positive.

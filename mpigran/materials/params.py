@@ -1,9 +1,9 @@
 """Resolved material dict -> one flat float64 parameter array for the kernels.
 
 Kernels take ``prm`` (``float64[NPARAM]``) indexed by the ``I_*`` constants,
-so no Python object enters a hot loop. Units are SI (SPEC section 0): p3, q3
+so no Python object enters a hot loop. Units are SI (docs/method.md §1): p3, q3
 in 1/Pa (the paper's 1/kPa times 1e-3), so the exponent stress measure is
-s = |tr T| in Pa (SPEC section 3.5) and p3*s, q3*s are the paper's values.
+s = |tr T| in Pa (docs/method/constitutive_model.md §3) and p3*s, q3*s are the paper's values.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from . import presets
  I_IGS_CHI) = range(27)
 NPARAM = 27
 
-# Guard defaults (SPEC section 3.5 / 3.2); all are job inputs.
+# Guard defaults (docs/method/constitutive_model.md §6.5); all are job inputs.
 DEFAULTS = dict(e0=0.9, p_tol=1.0, p_seed=1.0, eps_crt=1e-3, e_max=1.5,
                 gasified_trace=10.0, bagnold=True)
 
@@ -34,7 +34,7 @@ def pack(material: dict) -> np.ndarray:
         raise KeyError(f"material lacks {missing}")
     m = {**DEFAULTS, **material}
     if not 3.0 * m["p_seed"] > m["p_tol"]:
-        # SPEC 3.5: otherwise the seed state is cut again at once.
+        # docs/method/constitutive_model.md §6.2: otherwise the seed state is cut again at once.
         raise ValueError(f"need 3*p_seed > p_tol (p_seed={m['p_seed']}, p_tol={m['p_tol']})")
     prm = np.zeros(NPARAM)
     for idx, key in ((I_C1, "c1"), (I_C2, "c2"), (I_C3, "c3"), (I_C4, "c4"),

@@ -1,8 +1,8 @@
-"""Unified model sigma = sigma_h + sigma_v (SPEC 3.3, paper eq. 13).
+"""Unified model sigma = sigma_h + sigma_v (paper eq. 13; docs/method/constitutive_model.md §1).
 
 One Numba call per stage for all particles: void ratio from density
-(SPEC 3.4, e = rho_s / rho - 1), the frictional rate (eqs. 3-7) and the total
-stress. Also the stiffness figures the time-step control needs (SPEC 3.5).
+(docs/method/constitutive_model.md §5, e = rho_s / rho - 1), the frictional rate (eqs. 3-7) and the total
+stress. Also the stiffness figures the time-step control needs (docs/method/constitutive_model.md §7).
 """
 import math
 
@@ -37,7 +37,7 @@ def constitutive_update(sigma_h, l, rho, rho_s, prm, out_dsig_h, out_sigma):
     v33 = np.empty((3, 3))
     d, w, ts = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))   # scratch, once per call
     for p in range(sigma_h.shape[0]):
-        e = rho_s / rho[p] - 1.0                      # SPEC 3.4
+        e = rho_s / rho[p] - 1.0                      # constitutive_model.md §5
         to_33(sigma_h[p], t33)
         hypoplastic_rate_scratch(t33, l[p], e, prm, r33, d, w, ts)
         from_33(r33, out_dsig_h[p])
@@ -66,7 +66,7 @@ def constitutive_update_igs(sigma_h, igs, l, rho, rho_s, prm, out_dsig_h, out_di
 
 @njit(cache=True, fastmath=False)
 def max_stiffness_rate(l, prm):
-    """max_k |c_k| * max_i ||D_i|| (1/s): explicit stress-ODE stiffness (SPEC 3.5)."""
+    """max_k |c_k| * max_i ||D_i|| (1/s): explicit stress-ODE stiffness (docs/method/constitutive_model.md §7)."""
     cmax = max(max(abs(prm[I_C1]), abs(prm[I_C2])), max(abs(prm[I_C3]), abs(prm[I_C4])))
     dmax = 0.0
     for p in range(l.shape[0]):
@@ -91,7 +91,7 @@ def _uniaxial_modulus(t33, i_e, prm, lu, r33):
     This is the P-wave modulus M of eq. 3 at the current state (loading and
     unloading differ: the ||D|| term flips sign with the strain-rate sign).
     For Table 4 at K0 = 0.5 it gives M = 439 |tr T| on unloading along z and
-    111 |tr T| on loading (SPEC 3.5 quotes 440 and 110).
+    111 |tr T| on loading (docs/method/constitutive_model.md §7).
     """
     m = 0.0
     for a in range(3):

@@ -1,4 +1,4 @@
-"""The one object through which mpigran talks MPI (DESIGN property 2).
+"""The one object through which mpigran talks MPI (design property 2, docs/architecture.md).
 
 Physics and materials never import mpi4py; they get plain arrays. Everything
 that communicates (decomposition, halo, reductions, io) takes a

@@ -1,11 +1,11 @@
 """Halo exchange: ghost rows from neighbour ranks and periodic images.
 
-One mechanism for rank neighbours and periodic faces (DESIGN property 3): a
+One mechanism for rank neighbours and periodic faces (design property 3): a
 rank may send to itself (image shift s != 0), which is a local copy. Ghost
 rows are ordered by source rank, then shift index, then source row, so the
 ghost layout is deterministic. ``build`` finds the ghosts and sends the first
 fields; ``refresh`` resends other fields to the same ghosts (e.g. sigma
-between the two pair passes, DESIGN property 4), optionally overlapped with
+between the two pair passes, design property 4), optionally overlapped with
 interior work via ``start_refresh`` / ``finish_refresh``.
 """
 from __future__ import annotations

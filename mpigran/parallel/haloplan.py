@@ -1,7 +1,7 @@
 """Who sends which particle to whom as a ghost (no MPI here, plain arrays).
 
-A periodic face is just a neighbour relation with a position shift (DESIGN
-property 3, SPEC section 5): for every owned particle, every rank box and
+A periodic face is just a neighbour relation with a position shift (design
+property 3, docs/parallel.md "Design"): for every owned particle, every rank box and
 every image shift s in {-1, 0, 1}^k along the k periodic axes (s != 0 when the
 box is this rank's own), the particle is a ghost of that box if its shifted
 position lies within ``radius`` of the box (Euclidean distance to an

@@ -1,4 +1,4 @@
-"""Global reductions and gathers (DESIGN step recipe: Δt = global_min(...)).
+"""Global reductions and gathers (step recipe, docs/method/time_stepping.md §5: Δt = global_min(...)).
 
 Sums use MPI_Allreduce: the result is the same on every rank, but its last
 bits may depend on the rank count (the order of the partial sums). Where a

@@ -1,4 +1,4 @@
-"""Solid walls from dummy boundary particles (SPEC section 5; docs/walls.md).
+"""Solid walls from dummy boundary particles (paper section 3.4; docs/walls.md).
 
 Kernels over the half pair list (``mpigran.neighbours``: pi owned, pj owned
 or ghost, each unordered pair once). A pair (b, f) with b a WALL particle
@@ -52,7 +52,7 @@ def _wall_fluid(i, j, kind, n_owned):
 
 @njit(cache=True, fastmath=False)
 def wall_velocity(pi, pj, w, kind, x, v, n_owned, u, c, omega, vb):
-    """No-slip dummy velocity relative to the rigid wall motion (SPEC 5):
+    """No-slip dummy velocity relative to the rigid wall motion (docs/walls.md §1.2):
 
         v_b = v_wall(x_b) - sum_f W_bf (v_f - v_wall(x_f)) / sum_f W_bf
 
@@ -87,7 +87,7 @@ def wall_velocity(pi, pj, w, kind, x, v, n_owned, u, c, omega, vb):
 
 @njit(cache=True, fastmath=False)
 def wall_stress(pi, pj, w, kind, x, rho, sigma, n_owned, g_minus_a):
-    """Dummy stress with hydrostatic correction (SPEC 5, Adami et al. 2012):
+    """Dummy stress with hydrostatic correction (docs/walls.md §1.3, Adami et al. 2012):
 
         sigma_b = sum_f [sigma_f - rho_f ((g - a_wall) . (x_b - x_f)) I] W_bf / sum_f W_bf
 
@@ -129,7 +129,7 @@ def wall_stress(pi, pj, w, kind, x, rho, sigma, n_owned, g_minus_a):
 
 @njit(cache=True, fastmath=False)
 def wall_repulsion(pi, pj, kind, x, r0, D, p1, p2, n_owned, dv):
-    """Short-range wall repulsion (Monaghan 1994 type, SPEC 5), per unit mass:
+    """Short-range wall repulsion (Monaghan 1994 type, docs/walls.md §1.4), per unit mass:
 
         f = D [(r0/r)^p1 - (r0/r)^p2] (x_f - x_b) / r^2     for r < r0
 

@@ -1,4 +1,4 @@
-"""SPH pair passes over the half list (SPEC section 2, paper eqs. 20-22).
+"""SPH pair passes over the half list (paper eqs. 20-22; docs/method/kernel_and_operators.md §2).
 
 The half list (``mpigran.neighbours``) holds each pair once with the owned
 row in ``pi``; ``pj`` may be owned or a ghost. Every pass updates row i and,
@@ -71,7 +71,7 @@ def kernel_constants(h, dim):
 
 @njit(cache=True, fastmath=False, inline="always")
 def _grad_factor(r2, inv_h, fac):
-    """(dW/dr)/r of Wendland C6 from r^2 (SPEC 2.1); zero for r >= 2h.
+    """(dW/dr)/r of Wendland C6 from r^2 (kernel_and_operators.md §1); zero for r >= 2h.
 
     Same polynomial as ``kernels.dw_over_r_c6`` with the constants hoisted.
     """

@@ -1,4 +1,4 @@
-"""First-order (linear-exact) MLS filter of the frictional stress (SPEC 2.3).
+"""First-order (linear-exact) MLS filter of the frictional stress (docs/method/stabilisers.md §2).
 
 The hypoplastic stress grows a 2 dx checkerboard that eqs. 21-22 cannot
 see; it is removed by periodically replacing, for each owned GRANULAR i,
@@ -12,7 +12,7 @@ over GRANULAR neighbours j including i itself (self term W(0)), with
 
 Then sum_j V_j W~_ij = 1 and sum_j V_j W~_ij (x_j - x_i) = 0, so any linear
 field is reproduced exactly, also at a free surface, a wall or a corner,
-where zeroth-order Shepard (beta = 0) is not (SPEC 2.3 forbids it).
+where zeroth-order Shepard (beta = 0) is not (and must not be used: stabilisers.md §2).
 Scaling the offsets by h makes M_i dimensionless, so its condition number
 is a meaningful threshold; beta is then per unit (x/h).
 
@@ -23,7 +23,7 @@ lambda_min of the symmetric M_i, from a small cyclic Jacobi eigen-solve
 that also gives M_i^-1 e0 (no LAPACK call, no allocation per particle).
 
 Weights. ``weight="sph"`` (default) uses the pair list's W_ij (Wendland C6)
-as written in the SPEC/brief. On a regular lattice its one-pass response
+(the kernel itself). On a regular lattice its one-pass response
 to the 2 dx layer mode (-1)^k_z is sum_j W_ij (-1)^k_j / sum_j W_ij = 0.45
 in 2-D and 0.47 in 3-D at h = 1.3 dx (checkerboard (-1)^(i+k): 0.18 / 0.07):
 the C6 kernel is too peaked at this h to remove the mode in one pass.

@@ -1,4 +1,4 @@
-"""Kernel-gradient renormalisation M_i = A_i^-T (SPEC section 2.2, paper eqs. 23-29).
+"""Kernel-gradient renormalisation M_i = A_i^-T (paper eqs. 23-29; docs/method/kernel_and_operators.md §3).
 
 With A_i = sum_j V_j (x_j - x_i) (x) grad_i W_ij (rows: position component,
 columns: gradient component; built by ``pairs.pass1``), the corrected
@@ -7,7 +7,7 @@ equal to I, hence M_i = A_i^-T (the paper's A^-1 only if A is symmetric).
 
 Where A_i is near-singular (free surface, corners, splashes) fall back to
 M_i = I, the uncorrected gradient: det A_i < det_min or cond_2(A_i) >
-cond_max (SPEC measured defaults 0.1 and 1e3). cond_2 is the 2-norm
+cond_max (measured defaults 0.1 and 1e3, docs/method/kernel_and_operators.md §3). cond_2 is the 2-norm
 condition number sqrt(lambda_max / lambda_min) of A^T A, from closed-form
 eigenvalues (no LAPACK call per particle).
 
@@ -26,8 +26,8 @@ import math
 import numpy as np
 from numba import njit
 
-DET_MIN = 0.1      # SPEC 2.2 measured default
-COND_MAX = 1.0e3   # SPEC 2.2 measured default
+DET_MIN = 0.1      # measured default, kernel_and_operators.md §3
+COND_MAX = 1.0e3   # measured default, kernel_and_operators.md §3
 
 
 @njit(cache=True, fastmath=False)

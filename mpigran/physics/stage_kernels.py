@@ -26,7 +26,7 @@ def viscous_part(sigma, sigma_h, out):
 
 @njit(cache=True, fastmath=False)
 def cap_density_and_total_stress(rho, rho_min, rho_max, sigma_h, sigma_v, kind, sigma, rebuild):
-    """SPEC 3.5 void-ratio caps on rho, then (if ``rebuild``) sigma = sigma_h + sigma_v
+    """Void-ratio caps on rho (docs/method/constitutive_model.md §6.4), then (if ``rebuild``) sigma = sigma_h + sigma_v
     (walls keep theirs).
 
     Returns (n capped at e_max, n capped at e_min).
@@ -92,7 +92,7 @@ def max_kinematic_viscosity(l, rho, k_v):
 
 @njit(cache=True, fastmath=False)
 def freeze_wall_rates(drho, dsigma_h, kind):
-    """Walls keep their density and take their stress from the extrapolation (SPEC 5)."""
+    """Walls keep their density and take their stress from the extrapolation (docs/walls.md §1)."""
     for p in range(kind.shape[0]):
         if kind[p] == WALL:
             drho[p] = 0.0

@@ -5,11 +5,11 @@ from numba import njit
 
 @njit(cache=True, fastmath=False, inline="always")
 def monaghan_pi(vx, r2, rho_i, rho_j, c, h, alpha, beta, eps_h2):
-    """Monaghan Pi_ij (SPEC section 2): only for approaching pairs (v_ij . x_ij < 0).
+    """Monaghan Pi_ij (docs/method/stabilisers.md §1): only for approaching pairs (v_ij . x_ij < 0).
 
     vx = v_ij . x_ij, r2 = |x_ij|^2. Standard form Pi = (-alpha c mu + beta
-    mu^2)/rho_bar with mu = h v_ij.x_ij/(r^2 + 0.01 h^2). SPEC's text writes
-    "-alpha c h mu"; with the h already inside mu that would have units
+    mu^2)/rho_bar with mu = h v_ij.x_ij/(r^2 + 0.01 h^2). A form sometimes written
+    "-alpha c h mu", with the h already inside mu, would have units
     m^3/s^2, so the h is taken once (the form whose shear viscosity is
     ~ alpha c h/8).
     """

@@ -1,4 +1,4 @@
-"""Prescribed rigid motion of wall (dummy) particles (SPEC section 5).
+"""Prescribed rigid motion of wall (dummy) particles (docs/walls.md §1.1).
 
 One ``WallMotion`` describes one rigid wall: fixed, translating with a
 velocity u, or rotating with angular speed omega about the y axis through

@@ -1,4 +1,4 @@
-"""Collapse of a granular pile (paper 5.2, SPEC 6.4).
+"""Collapse of a granular pile (paper 5.2, docs/method/scenes.md §4).
 
 A pile ``pile_width`` x ``pile_height`` against a left wall on a no-slip floor,
 held by a gate at x = pile_width. The pile settles with the gate in place for

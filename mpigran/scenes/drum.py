@@ -1,8 +1,8 @@
-"""Rotating drum (paper 5.3, SPEC 6.5).
+"""Rotating drum (paper 5.3, docs/method/scenes.md §5).
 
 A drum of radius R centred at the origin, filled to ``fill`` (area fraction)
 with particles on concentric rings (a square lattice cut by the circle leaves
-gaps that kick particles, SPEC 6.5), inside ``wall_layers`` rings of wall
+gaps that kick particles), inside ``wall_layers`` rings of wall
 particles. The body settles at rest for ``settle_time``; then the wall turns
 at omega (counter-clockwise in x-z), ramped linearly over ``ramp_time``.
 """

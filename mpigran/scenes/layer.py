@@ -1,5 +1,5 @@
 """A granular layer on a no-slip floor, periodic along x: the static column
-(``kind = "column"``) and steady incline flow (``kind = "incline"``, SPEC 6.3).
+(``kind = "column"``) and steady incline flow (``kind = "incline"``, docs/method/scenes.md §3).
 
 Gravity is tilted by theta: g = g (sin theta, -cos theta) in (x, z), so the
 slope runs along +x. The floor is ``wall_layers`` rows of fixed dummy

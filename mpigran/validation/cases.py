@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-# Reference values (SPEC 6, REFERENCE.md, paper tables).
+# Reference values (docs/method/scenes.md, docs/constitutive.md "Validation", paper tables).
 # REFERENCE.md rows, Pa: simple shear at gamma = 0.3 (and the peak), the annular cell at t = 0.5 s
 REFERENCE_MD = {"simple_shear_e0890": {"peak sigma_xz": 14161.0, "sigma_xz": 3354.0, "p": 6410.0},
                 "simple_shear_e0800": {"sigma_xz": 30623.0, "p": 58128.0},
@@ -178,7 +178,7 @@ def extras(scene, case, summary, run_dir, job):
     """Secondary metrics of one run: {label: (value, reference or None, relative error or None)}.
 
     incline: the paper's tan 25 deg target, the stress profiles against the layer's
-    equilibrium (SPEC 6.3: sigma_zz = -rho g cos(theta) (H - z), sigma_xz = rho g sin(theta) (H - z)),
+    equilibrium (docs/method/scenes.md §3: sigma_zz = -rho g cos(theta) (H - z), sigma_xz = rho g sin(theta) (H - z)),
     time to steady state; collapse: height at the wall (its Richardson value is filled in by
     the study), time to rest; drum: the surface inclination against Table 5, first avalanche;
     element: REFERENCE.md's peak and state at gamma = 0.3 / the annular residual.

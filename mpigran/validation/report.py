@@ -48,7 +48,7 @@ def plot(plt, scene, records, res, path):
 
 
 METRIC_TEXT = {
-    "incline": "L2 error of the steady v_x(z) against the model-consistent analytic profile (SPEC 6.3, "
+    "incline": "L2 error of the steady v_x(z) against the model-consistent analytic profile (docs/method/scenes.md §3, "
                "mu_ss of the stationary state, the run's settled height and mean density), normalised by "
                "its surface speed. The paper's tan 25 deg target is reported beside it in each run's summary.",
     "element": "Relative error of the SPH block's sigma_xz at gamma = 0.3 (e0 = 0.890, Table 1, "
@@ -61,7 +61,7 @@ METRIC_TEXT = {
 
 
 SETUP_TEXT = {
-    "incline": "Steady flow down a rough incline (paper 5.1, SPEC 6.3): a periodic H x H layer, H = 0.03 m, "
+    "incline": "Steady flow down a rough incline (paper 5.1, docs/method/scenes.md §3): a periodic H x H layer, H = 0.03 m, "
                "Table 4 sand (e0 = 0.8966), 4 layers of fixed boundary particles, from rest for 3 s; the "
                "profiles are averaged over the last 5 snapshots (0.5 s). Jobs `jobs/incline_27_5.toml`, "
                "`jobs/incline_30.toml`, `jobs/incline_26.toml` with the cases' `--set` overrides; the cases pin "
@@ -70,15 +70,15 @@ SETUP_TEXT = {
                "2026-12-15 02:27 UTC) while the two cores were shared with other runs, so their wall times are "
                "pessimistic: 1228 s against 763 s for the same 600 001 steps of theta27_5_dx15_chi0.05_reg1000 "
                "on the idle machine; every other case ran alone.",
-    "element": "Undrained simple shear of a periodic block (paper 4.1, SPEC 6.1), imposed velocity gradient "
+    "element": "Undrained simple shear of a periodic block (paper 4.1, docs/method/scenes.md §1), imposed velocity gradient "
                "(no momentum solve), Table 1 sand at p0 = 100 kPa, L_xz = 0.01 1/s to gamma = 0.3; the full "
                "study adds the hardening e0 = 0.800 and the annular shear cell (Table 2, e0 = 0.908, "
-               "j = 10 1/s, to t = 0.5 s), i.e. the rows of ../shared/REFERENCE.md.",
-    "collapse": "Collapse of a granular column (paper 5.2, SPEC 6.4): a 0.2 m x 0.1 m pile against the left "
+               "j = 10 1/s, to t = 0.5 s), i.e. the reference rows of docs/constitutive.md (Validation).",
+    "collapse": "Collapse of a granular column (paper 5.2, docs/method/scenes.md §4): a 0.2 m x 0.1 m pile against the left "
                 "wall on a rough floor, collapse set (e0 = 0.870), settled for 0.1 s under a retaining wall "
                 "that is then removed, run to 1 s (`jobs/collapse_coarse.toml`). Run-out: the toe's outer edge; "
                 "height: the pile's top within 2 dx of the left wall.",
-    "drum": "Rotating drum (paper 5.3, SPEC 6.5): R = 0.144 m, half filled, Table 4 sand, settled for 0.1 s "
+    "drum": "Rotating drum (paper 5.3, docs/method/scenes.md §5): R = 0.144 m, half filled, Table 4 sand, settled for 0.1 s "
             "then rotated at omega = 0.5, 1, 2 rad/s for 6 s (`jobs/drum_w*.toml`). Depth and inclination "
             "are means over the snapshots from 1 s after the first avalanche (the steady avalanching regime).",
 }
