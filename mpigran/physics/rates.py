@@ -1,4 +1,4 @@
-"""One evaluation of the rates: the step recipe of DESIGN.md property 4.
+"""One evaluation of the rates: the step recipe of design property 4 (docs/architecture.md).
 
     halo.build(x, v, rho, m, kind)         # ranks and periodic images, radius 2h + skin
     pairs = find_pairs(x)                  # half list, owned first
@@ -95,7 +95,7 @@ class RateEvaluator:
         self.halo.build(p, GHOST_FIELDS, radius)
         try:
             pi, pj = self.pairs.find(p.x, p.n_owned, radius)
-        except NeighbourGridError as exc:      # SPEC 7: a particle flung far away
+        except NeighbourGridError as exc:      # a particle flung far away (robustness.md)
             row = exc.row
             who = f"particle id {int(p.id[row])}" if row is not None and 0 <= row < p.n_total else "a particle"
             raise NeighbourGridError(f"{who} at x = {exc.position} is far outside the cloud: {exc}",
@@ -156,7 +156,7 @@ class RateEvaluator:
         self.walls.place(p, t)
 
     def regularise(self, p):
-        """First-order MLS filter of sigma_h (SPEC 2.3); returns the skipped count."""
+        """First-order MLS filter of sigma_h (docs/method/stabilisers.md §2); returns the skipped count."""
         from .regularisation import mls_filter
         t0 = time.perf_counter()
         self._reuse = False                    # the search below replaces the step's list

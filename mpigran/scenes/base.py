@@ -4,7 +4,7 @@ A scene module exposes ``setup(job) -> Scene``. The scene never builds all
 particles on one rank: ``generate(id_lo, id_hi)`` returns the particles with
 global ids in ``[id_lo, id_hi)`` from a closed-form lattice, so every rank
 builds its own contiguous id block and the decomposition then moves them
-to their spatial owners (DESIGN property 1).
+to their spatial owners (design property 1, docs/architecture.md).
 """
 from __future__ import annotations
 

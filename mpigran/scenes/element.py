@@ -1,7 +1,7 @@
 """Element tests as SPH runs: undrained simple shear and the annular shear cell.
 
 A square block (side ``size``), periodic in x, with every particle's
-velocity imposed, v_x = L_xz(t) z, v_z = 0 (SPEC 6.1, 6.2): the momentum
+velocity imposed, v_x = L_xz(t) z, v_z = 0 (docs/method/scenes.md §1-2): the momentum
 equation is not solved; density and stress evolve through the SPH velocity
 gradient (eq. 22). Buffer layers 2h thick below and above the block carry
 the imposed velocity too (kind IMPOSED), so every block particle has a full

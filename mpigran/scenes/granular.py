@@ -27,7 +27,7 @@ def prologue(sc):
 
 
 def bulk_density(mat):
-    """rho = rho_s / (1 + e0) (SPEC 3.4)."""
+    """rho = rho_s / (1 + e0) (docs/method/constitutive_model.md §5)."""
     return mat["rho_s"] / (1.0 + mat["e0"])
 
 
@@ -35,7 +35,7 @@ def geostatic_stress(depth, rho, g, K0, p_seed, cos_theta=1.0, tan_shear=0.0):
     """Voigt stress of a layer at rest: sigma_zz = -rho g cos(theta) depth, sigma_xx = sigma_yy = K0 sigma_zz.
 
     ``tan_shear`` adds sigma_xz = -tan_shear * sigma_zz (a sheared layer's start).
-    The seed p_seed keeps the surface particles off the absorbing T = 0 (SPEC 3.5).
+    The seed p_seed keeps the surface particles off the absorbing T = 0 (docs/method/constitutive_model.md §6.2).
     """
     szz = -rho * g * cos_theta * np.maximum(depth, 0.0)
     szz = np.minimum(szz, -p_seed)
