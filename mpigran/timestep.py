@@ -1,4 +1,4 @@
-"""Time-step rules (SPEC 3.5 and paper eq. 30).
+"""Time-step rules (paper eq. 30; docs/method/time_stepping.md §3-4).
 
 Momentum scenes:
     dt = chi * min( sqrt(h / max|a|), h / c_eff ),   dt <= C_visc h^2 / nu_max
@@ -17,7 +17,7 @@ import numpy as np
 
 
 
-C_STATE_MARGIN = 2.0    # c_eff >= 2 c_p (SPEC 3.5: "with c >= 2 c_p ... identical results")
+C_STATE_MARGIN = 2.0    # c_eff >= 2 c_p: with this margin chi = 0.05..1 gave identical results (time_stepping.md §3)
 
 
 class StabilityError(RuntimeError):
@@ -42,7 +42,7 @@ def local_dt(p, scene, num, stage):
     amax = float(fastest_granular(p.owned("dv"), p.owned("kind"))[1])
     c_state = stage.wave_speed(p)
     c = num["c"]
-    # SPEC 3.5: c must bound the real signal speed with margin (c >= 2 c_p).
+    # docs/method/time_stepping.md §3: c must bound the real signal speed with margin (c >= 2 c_p).
     c_eff = max(c, C_STATE_MARGIN * c_state) if num["c_from_state"] else c
     cand = {
         "acceleration": num["chi"] * math.sqrt(h / amax) if amax > 0 else inf,
