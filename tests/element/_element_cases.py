@@ -1,4 +1,4 @@
-"""SPEC 7 stiff cases at the stress point (shared by the test and the doc table).
+"""Stiff cases at the stress point (docs/method/robustness.md), shared by the test and the doc table.
 
 Run ``python -m tests.element._element_cases`` from the repo root to print the
 markdown table of docs/stiff_cases.md.
@@ -11,7 +11,7 @@ from mpigran.element.driver import integrate_point, summary
 from mpigran.element.stationary import stationary_state
 from mpigran.materials.params import material_from_preset
 
-SEED = dict(p_seed=1e-3, p_tol=1e-3)   # SPEC 3.5 seed scale for element tests
+SEED = dict(p_seed=1e-3, p_tol=1e-3)   # seed scale for element tests (constitutive_model.md §6.2)
 SIMPLE = dict(kind="simple_shear", shear_rate=0.01, p0=1e5)
 
 
