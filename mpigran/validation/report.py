@@ -53,7 +53,8 @@ METRIC_TEXT = {
                "its surface speed. The paper's tan 25 deg target is reported beside it in each run's summary.",
     "element": "Relative error of the SPH block's sigma_xz at gamma = 0.3 (e0 = 0.890, Table 1, "
                "p0 = 100 kPa) against the stress-point driver (Radau, rtol 1e-9), which reproduces "
-               "REFERENCE.md's 3.354 kPa; resolution = strain increment per step (dgamma_max).",
+               "the reference 3.354 kPa (docs/constitutive.md, Validation); resolution = strain increment "
+               "per step (dgamma_max).",
     "collapse": "Final run-out against its Richardson extrapolation from the three finest dx.",
     "drum": "Flowing depth (speed in the rotating frame below 10 % of its surface value, along the "
             "surface normal through the centre) against the paper's Table 5.",
