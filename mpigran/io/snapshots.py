@@ -6,7 +6,7 @@ rank has closed it rank 0 renames it, so a crash mid-write (even SIGKILL of a
 rank) leaves earlier snapshots and ``run.xdmf`` intact.
 
 Row r of every dataset is the particle with global id r (ids are dense,
-design property 7). Each rank sorts its rows by id and selects the union of
+design property 7 of docs/architecture.md). Each rank sorts its rows by id and selects the union of
 the contiguous id runs it owns as one hyperslab, so every dataset is a single
 collective H5Dwrite per rank: no gather to rank 0, no global sort. HDF5
 (1.10) builds a union of k hyperslabs in O(k^2), so when some rank owns

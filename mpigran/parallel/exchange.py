@@ -1,6 +1,7 @@
 """Halo exchange: ghost rows from neighbour ranks and periodic images.
 
-One mechanism for rank neighbours and periodic faces (design property 3): a
+One mechanism for rank neighbours and periodic faces (design property 3 of
+docs/architecture.md; docs/parallel.md "Design"): a
 rank may send to itself (image shift s != 0), which is a local copy. Ghost
 rows are ordered by source rank, then shift index, then source row, so the
 ghost layout is deterministic. ``build`` finds the ghosts and sends the first
