@@ -1,7 +1,8 @@
-"""Frictional stress rate: hypoplasticity with critical state (SPEC 3.1).
+"""Frictional stress rate: hypoplasticity with critical state (paper eqs. 3-7).
 
 Eq. 3 (Jaumann rate), eq. 4 (objective update dT/dt = T° + W T - T W) and
-the density function eqs. 5-7, with the SPEC 3.5 conventions and guards:
+the density function eqs. 5-7, with the conventions and guards of
+docs/method/constitutive_model.md §3 and §6:
 s = |tr T| (Pa; p3, q3 in 1/Pa), e_crt,eff = max(e_crt, e_min + eps_crt),
 tension cut-off to the isotropic seed -p_seed I (never T = 0).
 """
@@ -27,7 +28,7 @@ def density_function(tr_t, e, prm):
     e_min = prm[I_EMIN]
     a = prm[I_Q1] + prm[I_Q2] * math.exp(prm[I_Q3] * s)          # eq. 7
     e_crt = prm[I_P1] + prm[I_P2] * math.exp(prm[I_P3] * s)      # eq. 7
-    e_crt = max(e_crt, e_min + prm[I_EPS_CRT])                   # SPEC 3.5 guard
+    e_crt = max(e_crt, e_min + prm[I_EPS_CRT])                   # guard, constitutive_model.md §6.3
     d_c = (e_crt - e) / max(e_crt - e_min, DENOM_TINY)           # eq. 6
     return (a - 1.0) * d_c + 1.0                                 # eq. 5
 
@@ -111,7 +112,7 @@ def hypoplastic_rates(sigma_h, l, e, prm, dsig):
 
 @njit(cache=True, fastmath=False)
 def needs_cutoff(v6, p_tol):
-    """SPEC 3.5: tr T >= -p_tol, or a tensile principal stress, or non-finite."""
+    """Cut-off test (constitutive_model.md §6.2): tr T >= -p_tol, a tensile principal stress, or non-finite."""
     tr_t = v6[0] + v6[1] + v6[2]
     if not (tr_t < -p_tol):          # also catches NaN
         return True

@@ -43,14 +43,14 @@ class ElasticStage:
 
 
 class GranularStage:
-    """Hypoplastic frictional stress + Bagnold collisional stress (SPEC 3)."""
+    """Hypoplastic frictional stress + Bagnold collisional stress (docs/method/constitutive_model.md)."""
 
     def __init__(self, mat):
         from ..materials.params import pack
         self.mat = mat
         self.prm = pack(mat)
         self.rho_s = mat["rho_s"]
-        # Void-ratio caps (SPEC 3.5): e <= e_max, and e >= e_min (counted).
+        # Void-ratio caps (constitutive_model.md §6.4): e <= e_max, and e >= e_min (counted).
         self.rho_min = mat["rho_s"] / (1.0 + mat["e_max"])
         self.rho_max = mat["rho_s"] / (1.0 + mat["e_min"])
         self.counts = {"tension_cutoff": 0, "cap_e_max": 0, "cap_e_min": 0}
@@ -113,7 +113,7 @@ class GranularStage:
         return float(p_wave_speed_bound(p.owned("sigma_h"), p.owned("rho"), self.prm))
 
     def stiffness_rate(self, p):
-        """max_k |c_k| ||D||: the stress ODE's explicit limit (SPEC 3.5)."""
+        """max_k |c_k| ||D||: the stress ODE's explicit limit (docs/method/time_stepping.md §4)."""
         from ..materials.unified import max_stiffness_rate
         if p.n_owned == 0:
             return 0.0
