@@ -1,4 +1,4 @@
-"""Wendland C6 kernel (SPEC 2.1): normalisation, derivative, lattice sums."""
+"""Wendland C6 kernel (docs/method/kernel_and_operators.md §1): normalisation, derivative, lattice sums."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""Cell-list half pair list vs brute force (SPEC 7 degenerate inputs included)."""
+"""Cell-list half pair list vs brute force (degenerate inputs of docs/method/robustness.md included)."""
 import numpy as np
 import pytest
 

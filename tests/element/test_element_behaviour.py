@@ -1,4 +1,4 @@
-"""Paper section 4.1 behaviour (SPEC 6.1), driver convergence, rate independence."""
+"""Paper section 4.1 behaviour (docs/method/scenes.md §1), driver convergence, rate independence."""
 import numpy as np
 import pytest
 

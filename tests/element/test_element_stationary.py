@@ -21,7 +21,7 @@ def test_table1_tau_over_p_is_reference_critical_ratio():
 def test_e_ss_table4_and_collapse():
     m = material_from_preset("table4")
     st = stationary_state(m)
-    # SPEC: 0.8966 "at low stress"; s -> 0 gives 0.89676, s = 300 Pa 0.89664
+    # docs/method/scenes.md §3: 0.8966 "at low stress"; s -> 0 gives 0.89676, s = 300 Pa 0.89664
     assert st["e_ss_low"] == pytest.approx(0.8966, abs=2e-4)
     assert e_ss(m, 300.0) == pytest.approx(0.8966, abs=1e-4)
     assert e_ss(m, 3e3) < e_ss(m, 300.0)               # falls with confinement

@@ -132,7 +132,7 @@ def test_wave_speed_refusal_names_the_value(tmp_path):
 
 
 def test_dt_floor_names_the_particle(tmp_path):
-    """SPEC 3.5: a time step below dt_floor_ratio x its initial value stops the run naming the
+    """docs/method/time_stepping.md §5: a time step below dt_floor_ratio x its initial value stops the run naming the
     limiting particle. Forced here with a floor ratio above 1 (any later step is 'too small')."""
     res = mpirun(2, ["run", "jobs/collapse_quick.toml", "--quiet", "--set", f"output.path={tmp_path / 'r'}",
                      "--set", "numerics.dt_floor_ratio=0.99999", "--set", "time.max_steps=50"], check=False)

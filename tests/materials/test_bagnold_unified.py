@@ -71,7 +71,7 @@ def test_max_stiffness_rate():
 
 
 def test_p_wave_modulus_table4_k0_half():
-    """SPEC 3.5: M = k |tr T| with k ~ 440 on unloading, ~110 on loading (I_e = 1)."""
+    """constitutive_model.md §7: M = k |tr T| with k ~ 440 on unloading, ~110 on loading (I_e = 1)."""
     prm = P.pack(P.material_from_preset("table4"))
     t = np.diag([-0.5, -0.5, -1.0]) * 10.0
     m = uniaxial_modulus(t, 1.0, prm)
@@ -80,7 +80,7 @@ def test_p_wave_modulus_table4_k0_half():
     c = [prm[i] for i in (P.I_C1, P.I_C2, P.I_C3, P.I_C4)]
     k_load = (c[0] * -2.0 + c[1] * 1.0 / -2.0 - (c[2] / -2.0 + c[3] * (1 / 9) / -2.0)) / 2.0
     assert k_load == pytest.approx(111.0, rel=1e-2)
-    # c_p ~ 4 m/s at sigma_zz = -10 Pa, rho = 577 (SPEC 3.5 figures)
+    # c_p ~ 4 m/s at sigma_zz = -10 Pa, rho = 577 (constitutive_model.md §7)
     sig = np.array([[-5.0, -5.0, -10.0, 0, 0, 0]])
     rho = np.array([577.0])
     assert p_wave_speed_bound(sig, rho, prm) == pytest.approx(math.sqrt(438.9 * 20 / 577), rel=2e-3)

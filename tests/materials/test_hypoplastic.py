@@ -11,7 +11,7 @@ PRM = P.pack(MAT)
 
 
 def _reference_rate(t, l, e, m):
-    """Independent numpy transcription of SPEC eqs. 3-7."""
+    """Independent numpy transcription of paper eqs. 3-7 (docs/method/constitutive_model.md §2-3)."""
     d, w = 0.5 * (l + l.T), 0.5 * (l - l.T)
     tr = np.trace(t)
     s = abs(tr)
@@ -111,7 +111,7 @@ def test_tension_cutoff_resets_to_seed_not_zero():
 
 
 def test_seed_recovers_stress_under_compression():
-    """The seed is not absorbing: isotropic compression makes |tr T| grow (SPEC 3.5)."""
+    """The seed is not absorbing: isotropic compression makes |tr T| grow (constitutive_model.md §6.2)."""
     t = -1e-3 * np.eye(3)
     l = -0.1 * np.eye(3)
     r = np.empty((3, 3))

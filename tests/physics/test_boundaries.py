@@ -1,4 +1,4 @@
-"""Dummy-particle walls (SPEC 5): prescribed motion, v_b, sigma_b, repulsion."""
+"""Dummy-particle walls (docs/walls.md): prescribed motion, v_b, sigma_b, repulsion."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""Pair passes (SPEC 2, eqs. 20-22) and renormalisation (SPEC 2.2) on one rank."""
+"""Pair passes (paper eqs. 20-22) and renormalisation (eqs. 23-29; docs/method/kernel_and_operators.md) on one rank."""
 import numpy as np
 import pytest
 
@@ -120,7 +120,7 @@ def test_half_list_matches_direct_with_ghosts(dim):
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("jitter", [0.0, 0.15])
 def test_linear_field_exact_with_renormalisation(dim, jitter):
-    """v = B x + b gives L = B at every particle of a free block, corners included (SPEC 2.2).
+    """v = B x + b gives L = B at every particle of a free block, corners included (kernel_and_operators.md §3).
 
     Volumes m/rho vary +-50 % at random, so this is the identity of the
     correction, not a lattice property.
@@ -146,7 +146,7 @@ def test_linear_field_exact_with_renormalisation(dim, jitter):
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("jitter", [0.0, 0.15])
 def test_fallback_count_free_block(dim, jitter):
-    """Report fallbacks with the SPEC defaults on a free block with V = dx^dim."""
+    """Report fallbacks with the default thresholds on a free block with V = dx^dim."""
     rng = np.random.default_rng(17)
     x = block(dim, 12 if dim == 2 else 7, jitter, rng)
     n = len(x)
@@ -161,7 +161,7 @@ def test_fallback_count_free_block(dim, jitter):
           f"(det_min={DET_MIN}, cond_max={COND_MAX}); {corner.sum()} of them corners; "
           f"min det A = {det.min():.3f}")
     if dim == 2:
-        assert out["nfb"] == 0          # SPEC 2.2: corners corrected in 2-D
+        assert out["nfb"] == 0          # kernel_and_operators.md §3: corners corrected in 2-D
     else:
         # 3-D corners/edges: det A ~ (per-axis ~0.3)^3 < 0.1, they fall back
         assert out["nfb"] >= 8
@@ -274,7 +274,7 @@ def test_renormalise_thresholds_and_inverse(dim):
     assert np.array_equal(fb.astype(bool), ref_fb)
     assert nfb == ref_fb.sum() and fb[0] == 1 and fb[1] == 1 and fb[2] == 1 and fb[3] == 1
     good = ~ref_fb
-    # A M^T = I (SPEC 2.2: M = A^-T)
+    # A M^T = I (kernel_and_operators.md §3: M = A^-T)
     prod = np.einsum("nab,ncb->nac", A[good], M[good])
     assert np.abs(prod - np.eye(dim)).max() < 1e-12
     assert np.all(M[ref_fb] == np.eye(dim))

@@ -1,4 +1,4 @@
-"""First-order MLS stress filter (SPEC 2.3): linear exactness, zig-zag damping, skips."""
+"""First-order MLS stress filter (docs/method/stabilisers.md §2): linear exactness, zig-zag damping, skips."""
 import numpy as np
 import pytest
 
@@ -56,7 +56,7 @@ def test_linear_field_exact_everywhere(dim, nside, jitter, weight):
 
 
 def test_shepard_is_not_linear_exact_at_surface():
-    """The zeroth-order average the SPEC forbids fails where MLS is exact."""
+    """The zeroth-order average (never used, stabilisers.md §2) fails where MLS is exact."""
     rng = np.random.default_rng(1)
     x = lattice(2, 10)
     s = setup(x)

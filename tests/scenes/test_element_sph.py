@@ -53,7 +53,7 @@ def test_sph_equals_stress_point(tmp_path, kind):
     if kind == "simple_shear":
         d = SHEAR
     else:
-        # loose: C = 0.461 gasifies within 0.04 s (the SPEC 3.2 rule is then in play)
+        # loose: C = 0.461 gasifies within 0.04 s (the gasified-particle rule of constitutive_model.md §4 is then in play)
         e0, kv = (0.908, 0.0065) if kind == "annular_shear" else (1.169, 0.0018)
         d = {"scene": {"kind": "annular_shear", "dx": 0.01, "size": 0.06, "p0": 500.0},
              "material": {"preset": "table2", "e0": e0, "k_v": kv, "p_seed": 1e-3, "p_tol": 1e-3},
@@ -70,7 +70,7 @@ def test_sph_equals_stress_point(tmp_path, kind):
         ref33[a, b] = ref33[b, a] = ref_h[k]
     err = np.abs(sig_h[g] - ref33).max(axis=(1, 2)) / np.abs(ref33).max()
     # total stress too: sigma_v from the SPH L must match the point's (the gasified-particle
-    # rule of SPEC 3.2 must not be switched by round-off in tr D)
+    # rule of constitutive_model.md §4 must not be switched by round-off in tr D)
     _, ref_tot = point_pc(job, s["steps"], dt)
     sig = by_id(snap, "sigma")[0][g]
     tot33 = np.zeros((3, 3))

@@ -52,7 +52,7 @@ ZIGZAG_BOUND = 0.05   # max second difference of layer-mean sigma_h,zz / max |si
 
 
 def test_regularisation_suppresses_zigzag(tmp_path):
-    """SPEC 2.3: with the MLS filter the layer zig-zag of sigma_h,zz stays under the bound
+    """docs/method/stabilisers.md §2: with the MLS filter the layer zig-zag of sigma_h,zz stays under the bound
     in incline flow; without it the mode grows past it (measured: 0.02 vs 0.12 at 0.5 s)."""
     dx = 0.002
     _, on = _incline(tmp_path, "on", 27.5, 0.6, dx=dx)
@@ -76,7 +76,7 @@ def test_incline_approaches_model_profile(tmp_path):
 def test_incline_below_friction_angle_stays_static(tmp_path):
     """theta = 20 deg < phi: surface speed after 0.5 s < 2 % of the 27.5 deg steady value, not growing."""
     _, run = _incline(tmp_path, "i20", 20.0, 0.5)
-    v_ref = 0.258                       # model-consistent steady surface speed at 27.5 deg (SPEC 6.3)
+    v_ref = 0.258                       # model-consistent steady surface speed at 27.5 deg (docs/method/scenes.md §3)
 
     def surface_speed(s):               # mean v_x of the top particle layer
         g = s["kind"] == 0
