@@ -23,6 +23,7 @@ EXPECT = {
     "unknown_preset": ("[material] key 'preset'", "'table3' is not one of"),
     "unknown_integrator": ("[numerics] key 'integrator'", "'rk4' is not one of"),
     "p_seed_p_tol": ("[material] key 'p_seed'", "3*p_seed = 0.9 Pa <= p_tol = 1 Pa"),
+    "rankine_without_phi": ("[material] key 'tension_cutoff'", "needs the friction angle", "phi_deg"),
     "unknown_output_field": ("[output] key 'fields'", "'stress' is not one of"),
     "missing_required": ("[scene] key 'theta_deg'", "missing required key"),
     "missing_kind": ("[scene] key 'kind'", "missing required key"),

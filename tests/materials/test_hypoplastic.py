@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from mpigran.materials import params as P
-from mpigran.materials.hypoplastic import (apply_tension_cutoff, density_function,
+from mpigran.materials.hypoplastic import (apply_rankine_cutoff, apply_tension_cutoff, density_function,
                                            hypoplastic_rate, hypoplastic_rates)
 from mpigran.materials.voigt import from_33_array, to_33_array
 
@@ -108,6 +108,24 @@ def test_tension_cutoff_resets_to_seed_not_zero():
     assert np.array_equal(s[0], [-100.0, -100, -100, 0, 0, 0])
     assert np.all(s[1:] == np.array([-0.5, -0.5, -0.5, 0, 0, 0]))
     assert apply_tension_cutoff(s, 1.0, 0.5) == 0      # 3 p_seed > p_tol: not cut again
+
+
+def test_rankine_cutoff_keeps_major_compression():
+    """tension_cutoff = "rankine": tensile principal values -> K_a l1 in the same axes, the rest kept."""
+    k_a = 0.455
+    rot = np.array([[np.cos(0.3), 0, -np.sin(0.3)], [0, 1, 0], [np.sin(0.3), 0, np.cos(0.3)]])
+    lam = np.array([-60.0, -20.0, 5.0])          # stretched sideways, loaded vertically
+    t = rot @ np.diag(lam) @ rot.T
+    s = from_33_array(np.stack([t, -0.2 * np.eye(3), np.diag([np.inf, -1.0, -1.0]),
+                                -100.0 * np.eye(3)]))
+    keep = s[3].copy()
+    clipped, reset = apply_rankine_cutoff(s, 1.0, 0.5, k_a)
+    assert (clipped, reset) == (1, 2)
+    want = rot @ np.diag([-60.0, -20.0, k_a * -60.0]) @ rot.T
+    assert np.allclose(to_33_array(s[0]), want, rtol=0, atol=1e-12)
+    assert np.all(s[1:3] == np.array([-0.5, -0.5, -0.5, 0, 0, 0]))     # nothing to keep: the seed
+    assert np.array_equal(s[3], keep)                                   # not a cut-off point
+    assert apply_rankine_cutoff(s, 1.0, 0.5, k_a) == (0, 0)              # admissible afterwards
 
 
 def test_seed_recovers_stress_under_compression():
