@@ -91,7 +91,7 @@ def main(argv=None):
         step_times.append(time.perf_counter() - t0)
     phases = {k: v / a.steps for k, v in sim.evaluate.timers.items()}
     t0 = time.perf_counter()
-    sim.out.write(sim, sim.p)
+    sim.out.write(sim.step, sim.t, sim.dt, sim.p, log)
     t_snap = time.perf_counter() - t0
     ctx.barrier()
     t0 = time.perf_counter()                     # one forced re-decomposition + migration

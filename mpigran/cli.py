@@ -64,7 +64,7 @@ def _cmd_run(args):
     job = _load(args, warn=False)
     if job is None or _check_scene(job, args) is None:
         return EXIT_JOB_ERROR
-    from .simulation import run_job   # heavy (numba, mpi4py): only after the job is known good
+    from .run import run_job   # heavy (numba, mpi4py): only after the job is known good
     run_job(job, restart=args.restart, quiet=args.quiet, log_file=args.log, overwrite=args.overwrite)
     return 0
 

@@ -44,3 +44,17 @@ def check_state(p, scene, job, step):
             return (f"step {step}: particle id {int(ids[i])} left the domain along axis {a}: "
                     f"x = {x[i].tolist()} outside [{dom.lo[a]:g}, {dom.hi[a]:g}] m")
     return None
+
+
+def report_limiting_particle(p, reducer, log, rank):
+    """docs/method/time_stepping.md §5: name the particle that stalls the step (global id,
+    position, |a|, stress), on the rank that holds it (the time-step floor's message points here)."""
+    a = np.sqrt(np.einsum("nd,nd->n", p.owned("dv"), p.owned("dv"))) if p.has("dv") and p.n_owned \
+        else np.zeros(p.n_owned)
+    loc = float(a.max()) if len(a) else -1.0
+    if loc == float(reducer.max(loc)) and len(a):
+        i = int(np.argmax(a))
+        log.error(f"[rank {rank}] limiting particle id {int(p.owned('id')[i])} at "
+                  f"x = {p.owned('x')[i].tolist()} m: |a| = {a[i]:.4g} m/s^2, "
+                  f"sigma (Voigt xx yy zz yz xz xy) = {p.owned('sigma')[i].round(4).tolist()} Pa",
+                  all_ranks=True)

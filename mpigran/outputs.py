@@ -9,6 +9,7 @@ import csv
 import json
 import os
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -18,6 +19,22 @@ from .particles import FIELDS
 CHECKPOINT_EXTRA = ("id", "kind", "m", "x_ref", "v")
 # Summary counters that are totals over the run: a checkpoint carries them into a restart.
 _TOTALS = ("wall_time_s", "rebalances", "pair_searches", "guard_counts", "phase_seconds")
+
+
+@dataclass
+class RunState:
+    """The step loop's clock and schedules: what a checkpoint stores and a restart continues."""
+    t: float                     # s
+    step: int
+    dt: float                    # s, the next step's
+    dt0: float                   # s, the first step's (the floor is relative to it)
+    next_out: float              # s, the next snapshot
+    events_done: int             # scene events already applied
+    scene: dict = field(default_factory=dict)   # the scene's own state (element: gamma)
+
+
+_LOOP = ("t", "step", "dt", "dt0", "next_out", "events_done")
+_OUTPUT = ("next_ckpt", "job", "totals")        # the checkpoint's keys that are not the loop's
 
 
 def _add(a, b):
@@ -60,75 +77,78 @@ class OutputFields:
         self.carried = None                  # run totals up to the restart checkpoint
         self.clock0 = None                   # this session's stepping began (first snapshot, or restore)
 
-    def write(self, sim, p):
+    def write(self, step, t, dt, p, log):
+        """One snapshot; returns True when a checkpoint is due (output.checkpoint_interval)."""
         fields = {}
         for name in self.names:
             if name in ("e", "p") or p.has(name):
                 fields[name] = derived_field(name, p, self.job, self.scene)
-        info = self.writer.write(sim.step, sim.t, sim.dt, p.owned("id"), fields)
-        self.log_bytes.append((sim.step, info["bytes"], info["seconds"]))
-        self.last_step = sim.step
-        sim.log.info(f"snapshot step {sim.step} t = {sim.t:.6g} s: {info['bytes'] / 1e6:.2f} MB "
-                     f"in {info['seconds']:.3f} s ({info['bytes'] / 1e6 / max(info['seconds'], 1e-9):.1f} MB/s)")
+        info = self.writer.write(step, t, dt, p.owned("id"), fields)
+        self.log_bytes.append((step, info["bytes"], info["seconds"]))
+        self.last_step = step
+        log.info(f"snapshot step {step} t = {t:.6g} s: {info['bytes'] / 1e6:.2f} MB "
+                 f"in {info['seconds']:.3f} s ({info['bytes'] / 1e6 / max(info['seconds'], 1e-9):.1f} MB/s)")
         if self.clock0 is None:
             self.clock0 = time.perf_counter()
-        if sim.t >= self.next_ckpt:
-            self.checkpoint(sim)
-            self.next_ckpt += self.ckpt_interval
+        return t >= self.next_ckpt
 
-    def _totals(self, sim, session):
+    def _totals(self, session):
         """Run totals: the carried ones plus this session's (rank 0's clock and timers)."""
         return session if self.carried is None else {k: _add(self.carried[k], session[k]) for k in _TOTALS}
 
     # -- checkpoint / restart -------------------------------------------------
-    def checkpoint(self, sim):
-        from .io.restart import write_checkpoint
-        p = sim.p
-        names = [f for f in dict.fromkeys([*sim.fields, *CHECKPOINT_EXTRA]) if p.has(f)]
-        fields = {f: p.owned(f) for f in names if f != "id"}
-        from .io.startup import fingerprint
-        now = sim._summary(time.perf_counter() - self.clock0, sim.n_global, "")   # collective
-        session = {k: now[k] for k in _TOTALS}
-        state = {"t": sim.t, "step": sim.step, "dt": sim.dt, "dt0": sim.dt0, "gamma": sim.gamma,
-                 "next_out": sim.next_out, "next_ckpt": self.next_ckpt,
-                 "events_done": len(sim.scene.events) - len(sim.events),
-                 "job": fingerprint(self.job),
-                 "totals": self.ctx.comm.bcast(self._totals(sim, session), root=0)}
-        write_checkpoint(self.ctx.comm, self.run_dir, sim.step,
-                         sim.t, sim.dt, p.owned("id"), fields,
-                         decomposition=sim.decomp.to_dict(), state=state, keep=2)
+    def checkpoint(self, p, evolved, decomp, state, summary, scheduled=False):
+        """Write a checkpoint of ``state`` (a RunState) and the particles (collective).
 
-    def restore(self, sim, path):
+        ``summary(wall_s)`` gives this session's counters; ``scheduled``: the one that
+        ``write`` said was due (the next is one checkpoint_interval later).
+        """
+        from .io.restart import write_checkpoint
+        from .io.startup import fingerprint
+        names = [f for f in dict.fromkeys([*evolved, *CHECKPOINT_EXTRA]) if p.has(f)]
+        fields = {f: p.owned(f) for f in names if f != "id"}
+        now = summary(time.perf_counter() - self.clock0)   # collective
+        session = {k: now[k] for k in _TOTALS}
+        st = {**{k: getattr(state, k) for k in _LOOP}, **state.scene, "next_ckpt": self.next_ckpt,
+              "job": fingerprint(self.job),
+              "totals": self.ctx.comm.bcast(self._totals(session), root=0)}
+        write_checkpoint(self.ctx.comm, self.run_dir, state.step, state.t, state.dt, p.owned("id"),
+                         fields, decomposition=decomp.to_dict(), state=st, keep=2)
+        if scheduled:
+            self.next_ckpt += self.ckpt_interval
+
+    def restore(self, path, p, decomp, halo):
+        """Particles from the checkpoint at ``path`` onto their owners; returns
+        (RunState, the history rows up to it: rank 0's, [] elsewhere)."""
         from .io.restart import read_checkpoint
         meta, ids, fields = read_checkpoint(self.ctx.comm, path)
-        p = sim.p
         p.keep_owned(np.zeros(p.n_owned, dtype=bool))
         data = {"id": ids, **{k: v for k, v in fields.items() if p.has(k)}}
         p.append_owned(data)
         st = meta["state"]
-        sim.t, sim.step, sim.dt, sim.gamma = st["t"], st["step"], st["dt"], st["gamma"]
-        sim.events = sim.events[st["events_done"]:]
         self.next_ckpt = st["next_ckpt"]
         self.carried = st.get("totals")      # None: a checkpoint of an older mpigran
         self.clock0 = time.perf_counter()
-        sim.restored = st
+        history = []
         # the time series before the checkpoint (history.csv of the interrupted run)
         hist = os.path.join(os.path.dirname(os.path.dirname(meta["file"])), "history.csv")
         if self.ctx.rank == 0 and os.path.exists(hist):
             with open(hist) as fh:
-                sim.history = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)
-                               if float(r["t"]) <= st["t"] + 1e-12]
+                history = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)
+                           if float(r["t"]) <= st["t"] + 1e-12]
         if meta.get("same_layout"):
             # the checkpoint's boxes, into the one decomposition object the halo holds
-            sim.decomp.boxes = type(sim.decomp).from_dict(meta["decomposition"]).boxes
+            decomp.boxes = type(decomp).from_dict(meta["decomposition"]).boxes
         else:
-            sim.decomp.compute(self.ctx, p.owned("x"), p.owned("id"))
-        sim.halo.migrate(p)
+            decomp.compute(self.ctx, p.owned("x"), p.owned("id"))
+        halo.migrate(p)
+        scene = {k: v for k, v in st.items() if k not in _LOOP and k not in _OUTPUT}
+        return RunState(**{k: st[k] for k in _LOOP}, scene=scene), history
 
     # -- end of run -------------------------------------------------------------
-    def finish(self, sim, summary, history):
+    def finish(self, summary, history, log):
         """Write history.csv and summary.json (rank 0); returns the summary with run totals."""
-        summary = dict(summary, **self._totals(sim, {k: summary[k] for k in _TOTALS}))
+        summary = dict(summary, **self._totals({k: summary[k] for k in _TOTALS}))
         summary["particle_steps_per_s"] = summary["particles"] * summary["steps"] / max(summary["wall_time_s"], 1e-9)
         if self.ctx.rank != 0:
             return summary
@@ -146,7 +166,7 @@ class OutputFields:
                 summary["measured"] = post(self.run_dir, self.job)
             except Exception as exc:            # the run's data stay; say why the analysis failed
                 summary["measured"] = {"error": f"{type(exc).__name__}: {exc}"}
-                sim.log.warn(f"post-processing failed: {exc}")
+                log.warn(f"post-processing failed: {exc}")
         with open(os.path.join(self.run_dir, "summary.json"), "w") as fh:
             json.dump(summary, fh, indent=2, default=float)
         return summary

@@ -3,7 +3,7 @@
 A batch system's time-limit warning (Slurm ``--signal=USR1@N``) or a SIGTERM can
 reach a rank while it is still starting: imports, MPI start, the run-folder
 checks, the scene, the Numba kernels -- several seconds. The simulation's own
-handler (``simulation._SignalFlag``) exists only once the particles are built;
+handler (``schedule.SignalFlag``) exists only once the particles are built;
 before it, SIGUSR1's default action ended the rank (status 138) without a
 checkpoint. ``install()`` is the first thing ``mpigran run`` does (in
 ``python -m mpigran`` before the command line is even parsed, and in

@@ -55,6 +55,29 @@ def local_dt(p, scene, num, stage):
     return cand[rule], rule, {"a_max": amax, "c_state": c_state, "c_eff": c_eff}
 
 
+def global_dt(p, scene, job, stage, reducer, v_loc, step, extra_flags=()):
+    """One reduction: the global dt and the max of the guard flags, consistent on all ranks.
+
+    Returns (dt, limiting rule, global max granular speed from ``v_loc``, reduced flags).
+    """
+    num = job["numerics"]
+    dt_loc, rule, info = local_dt(p, scene, num, stage)
+    red = reducer.max(np.array([-dt_loc, info.get("c_state", 0.0), v_loc, *extra_flags], dtype=np.float64))
+    dt = -red[0]
+    if scene.momentum:
+        check_wave_speed(num, red[1])
+    t_end = job["time"]["t_end"]
+    if not math.isfinite(dt):
+        dt = t_end / 100.0
+    check_fixed_dt(num, dt)
+    if num["dt"] > 0:
+        dt, rule = num["dt"], "numerics.dt (fixed)"
+    if not t_end + dt > t_end:     # 0, denormal or below t_end's resolution: t would never get there
+        raise StabilityError(f"time step {dt:.3g} s (rule: {rule}) at step {step} cannot "
+                             f"advance t to t_end = {t_end:g} s")
+    return dt, rule, float(red[2]), red[3:]
+
+
 def check_wave_speed(num, c_state_global):
     """Stop if the job's c is below the state's signal speed and may not be raised."""
     if not num["c_from_state"] and c_state_global > num["c"]:

@@ -29,7 +29,7 @@ JOBS = {
 
 def main():
     from .jobfile import resolve_dict
-    from .simulation import run_job
+    from .run import run_job
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for name, d in JOBS.items():

@@ -26,7 +26,7 @@ def job_dict(base, **sections):
 def run_serial(d, path, name="test"):
     """Run a job dict in this process (size-1 COMM_WORLD); returns summary dict."""
     from mpigran.jobfile import resolve_dict
-    from mpigran.simulation import run_job
+    from mpigran.run import run_job
     d = job_dict(d, output={"path": str(path), "plots": False})
     return run_job(resolve_dict(d, name=name), quiet=True)
 

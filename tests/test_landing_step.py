@@ -1,7 +1,7 @@
 """The last step lands on t_end (and on events) instead of leaving a round-off remainder:
 no spurious ~1e-12 s step, no final snapshot written twice (the 3 s incline at
 dt = 2.5e-5 s used to take 120 001 steps and write t = 3 - 4e-12 and t = 3)."""
-from mpigran.simulation import _landing_step, _steps_remain
+from mpigran.schedule import landing_step as _landing_step, steps_remain as _steps_remain
 
 
 def _count(dt, t_end, step=_landing_step):
@@ -27,7 +27,7 @@ def test_whole_number_of_steps_to_t_end():
 
 def test_filter_period_is_a_time():
     # numerics.regularise_period: one MLS pass per period whatever the step, none twice
-    from mpigran.simulation import filter_due
+    from mpigran.schedule import filter_due
     for dt in (0.003, 0.0007, 0.01):
         t, n = -0.1, 0
         while t < 1.0 - 1e-12:

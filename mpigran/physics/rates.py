@@ -22,6 +22,7 @@ gradient, so results equal a fresh search up to summation order.
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -33,6 +34,21 @@ from .stage_kernels import add_gravity
 from .walls import wall_set
 
 GHOST_FIELDS = ["x", "v", "rho", "m", "kind", "id"]
+
+
+def pair_skin(dt, speed, h, shift, max_radius):
+    """Skin (m) of a step's pair list, or None: search at every evaluation.
+
+    Between the evaluations of a step a particle moves by at most ``shift`` x dt x its
+    speed (granular: v^n; walls: the prescribed motion), so no pair distance changes by
+    more than 2 x shift x dt x ``speed`` (the largest of them). A step whose skin would
+    exceed h/2, or whose radius 2h + skin the periodic box (``max_radius``), searches
+    every time.
+    """
+    skin = 2.0 * shift * dt * speed * (1.0 + 1e-6) + 1e-12 * h
+    if not math.isfinite(skin) or skin > 0.5 * h or 2.0 * h + skin > max_radius:
+        return None
+    return skin
 
 
 class Timers(dict):

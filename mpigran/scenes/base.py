@@ -31,14 +31,26 @@ class Scene:
     momentum: bool                            # solve eq. 21?
     gravity: np.ndarray                       # [dim] m/s^2
     imposed_velocity: Optional[Callable] = None   # (x[n,dim], t) -> v[n,dim]
-    velocity_gradient: Optional[Callable] = None  # t -> L (3,3), imposed scenes
     walls: list = field(default_factory=list)  # [physics.walls.WallBody], each with its own motion
-    recorder: object = None                   # per-step scene diagnostics (optional)
+    recorder: object = None                   # (step, t, p, reducer) -> history row or None
     t_start: float = 0.0                      # s, simulation start (settling before 0)
     events: list = field(default_factory=list)    # [(t, fn(p, walls))] one-off actions on particles and walls
+    state: object = None                      # the scene's own evolving state (element: ShearStrain)
     postprocess: Optional[Callable] = None    # (run_dir, job) -> dict, rank 0 after the run
     needs_fields: tuple = ()                  # snapshot fields the post-processing reads
     info: dict = field(default_factory=dict)  # scene facts for the log / summary
+
+
+def build_particles(scene, rank, size):
+    """This rank's particles: its own contiguous block of global ids (no scatter)."""
+    from ..particles import Particles
+    N = scene.n_global
+    lo = (N * rank) // size
+    hi = (N * (rank + 1)) // size
+    p = Particles(scene.dim, scene.fields, capacity=max(16, int(1.15 * (hi - lo)) + 64))   # + ghosts
+    if hi > lo:
+        p.append_owned(scene.generate(lo, hi))
+    return p
 
 
 def lattice_block(id_lo, id_hi, counts, origin, dx):

@@ -21,6 +21,28 @@ from .base import Scene, cells_along, lattice_block
 VOIGT_NAMES = ("xx", "yy", "zz", "yz", "xz", "xy")
 
 
+class ShearStrain:
+    """The imposed shear strain gamma = int L_xz dt, by the trapezoidal rule over the run's
+    steps: the element scenes' own state (checkpointed, restored)."""
+
+    def __init__(self, L_of_t):
+        self.L_of_t = L_of_t                    # t -> L (3, 3), 1/s
+        self.gamma = 0.0
+
+    def _rate(self, t):
+        return float(self.L_of_t(t)[0, 2])
+
+    def advance(self, t, dt):
+        """The step from t to t + dt has been taken."""
+        self.gamma += 0.5 * dt * (self._rate(t) + self._rate(t + dt))
+
+    def save(self):
+        return {"gamma": self.gamma}
+
+    def load(self, state):
+        self.gamma = state["gamma"]
+
+
 def setup(job):
     sc, mat = job["scene"], job["material"]
     dim, dx = sc["dim"], sc["dx"]
@@ -59,7 +81,9 @@ def setup(job):
                 "rho": np.full(k, rho0), "m": np.full(k, rho0 * dx ** dim),
                 "sigma_h": np.tile(sig0, (k, 1))}
 
-    def recorder(sim, p, reducer):
+    shear = ShearStrain(L_of_t)
+
+    def recorder(step, t, p, reducer):
         """Block means of sigma (total) and sigma_h: the element test's history row."""
         g = p.owned("kind") == GRANULAR
         loc = np.concatenate(([g.sum()], p.owned("sigma")[g].sum(axis=0), p.owned("sigma_h")[g].sum(axis=0),
@@ -70,7 +94,7 @@ def setup(job):
         pm = -(m[0] + m[1] + m[2]) / 3.0
         dev = m[:3] + pm
         q = np.sqrt(1.5 * (dev @ dev + 2.0 * (m[3:] @ m[3:])))
-        row = {"t": sim.t, "gamma": sim.gamma, "sigma_xx": m[0], "sigma_yy": m[1],
+        row = {"t": t, "gamma": shear.gamma, "sigma_xx": m[0], "sigma_yy": m[1],
                "sigma_zz": m[2], "sigma_xz": m[4], "p": pm, "q": q, "e": tot[13] / n}
         row.update({f"sigma_h_{c}": mh[k] for k, c in enumerate(VOIGT_NAMES)})
         row.update({f"sigma_{c}_v6": m[k] for k, c in enumerate(VOIGT_NAMES)})
@@ -84,7 +108,7 @@ def setup(job):
         evolved=["x", "rho", "sigma_h"],
         generate=generate, material="granular", momentum=False,
         gravity=np.zeros(dim), imposed_velocity=imposed_velocity,
-        velocity_gradient=L_of_t, recorder=recorder, postprocess=_postprocess,
+        recorder=recorder, state=shear, postprocess=_postprocess,
         info={"buffer_layers": nb, "block_particles": n ** dim, "rho0": rho0},
     )
 

@@ -60,22 +60,22 @@ def motion_recorder(every=10, frame=None, front_axis=0):
 
     Two small reductions per recorded step; rank 0 keeps the rows.
     """
-    def record(sim, p, reducer):
-        if sim.step % every:
+    def record(step, t, p, reducer):
+        if step % every:
             return None
         g = p.owned("kind") == GRANULAR
         v = p.owned("v")[g]
         x = p.owned("x")[g]
         m = p.owned("m")[g]
         sp2 = np.einsum("nd,nd->n", v, v)
-        vr = v - frame.velocity(x, sim.t) if frame is not None else v
+        vr = v - frame.velocity(x, t) if frame is not None else v
         sr2 = np.einsum("nd,nd->n", vr, vr)
         ke = float(reducer.sum(0.5 * float(np.dot(m, sp2))))
         vmax, vrmax, front = reducer.max(np.array([
             float(np.sqrt(sp2.max())) if len(sp2) else 0.0,
             float(np.sqrt(sr2.max())) if len(sr2) else 0.0,
             float(x[:, front_axis].max()) if len(x) else -np.inf]))
-        row = {"t": sim.t, "kinetic_energy": ke, "max_speed": vmax, "front": front}
+        row = {"t": t, "kinetic_energy": ke, "max_speed": vmax, "front": front}
         if frame is not None:
             row["max_speed_rotating_frame"] = vrmax
         return row

@@ -18,7 +18,7 @@ import pytest
 import mpigran
 from helpers import ROOT
 from mpigran.jobfile import resolve_dict
-from mpigran.simulation import run_job
+from mpigran.run import run_job
 
 QUICK = os.path.join(ROOT, "jobs", "collapse_quick.toml")
 with open(QUICK, "rb") as _fh:

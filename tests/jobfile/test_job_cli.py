@@ -81,9 +81,9 @@ def test_run_validates_before_heavy_imports():
 
 def test_run_calls_run_job(good, monkeypatch, tmp_path):
     calls = []
-    fake = types.ModuleType("mpigran.simulation")
+    fake = types.ModuleType("mpigran.run")
     fake.run_job = lambda job, **kw: calls.append((job, kw))
-    monkeypatch.setitem(sys.modules, "mpigran.simulation", fake)
+    monkeypatch.setitem(sys.modules, "mpigran.run", fake)
     rc = cli.main(["run", str(good), "--set", "time.t_end=0.1", "--quiet",
                    "--log", str(tmp_path / "x.log"), "--restart", "ck.h5"])
     assert rc == 0 and len(calls) == 1
