@@ -1,5 +1,5 @@
 """mpigran: MPI-parallel SPH for granular media (Peng et al. 2016 unified model)."""
-__version__ = "0.1.0"
+from .version import __version__
 
 
 def open_run(path):

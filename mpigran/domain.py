@@ -6,7 +6,7 @@ by the halo exchange (design property 3, docs/parallel.md).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

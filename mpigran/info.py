@@ -8,7 +8,7 @@ import platform
 import subprocess
 import sys
 
-from . import __version__
+from .version import __version__
 
 
 def _version(module):

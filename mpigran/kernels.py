@@ -42,27 +42,36 @@ def w_c6(r, h, dim):
 
 
 @njit(cache=True, fastmath=False)
-def dw_c6(r, h, dim):
-    """dW/dr in 1/m^(dim+1) (<= 0); zero for r >= 2h and at r = 0."""
-    q = r / h
+def kernel_constants(h, dim):
+    """(1/h, -5.5 alpha_d / h^2): the per-call constants of ``grad_factor``."""
+    return 1.0 / h, -5.5 * alpha_d(h, dim) / (h * h)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def grad_factor(r2, inv_h, fac):
+    """(dW/dr)/r from r^2 and ``kernel_constants``; zero for q >= 2. The one place the
+    derivative's polynomial is written (the pair passes call it with hoisted constants)."""
+    q = math.sqrt(r2) * inv_h
     if q >= 2.0:
         return 0.0
     t = 1.0 - 0.5 * q
     t2 = t * t
-    t4 = t2 * t2
-    return -5.5 * alpha_d(h, dim) / h * q * t4 * t2 * t * ((4.0 * q + 3.5) * q + 1.0)
+    return fac * t2 * t2 * t2 * t * ((4.0 * q + 3.5) * q + 1.0)
 
 
 @njit(cache=True, fastmath=False)
 def dw_over_r_c6(r, h, dim):
     """(dW/dr)/r, finite at r = 0; grad_i W_ij = dw_over_r * (x_i - x_j)."""
-    q = r / h
-    if q >= 2.0:
+    if r >= SUPPORT * h:
         return 0.0
-    t = 1.0 - 0.5 * q
-    t2 = t * t
-    t4 = t2 * t2
-    return -5.5 * alpha_d(h, dim) / (h * h) * t4 * t2 * t * ((4.0 * q + 3.5) * q + 1.0)
+    inv_h, fac = kernel_constants(h, dim)
+    return grad_factor(r * r, inv_h, fac)
+
+
+@njit(cache=True, fastmath=False)
+def dw_c6(r, h, dim):
+    """dW/dr in 1/m^(dim+1) (<= 0); zero for r >= 2h and at r = 0."""
+    return dw_over_r_c6(r, h, dim) * r
 
 
 @njit(cache=True, fastmath=False, inline="always")

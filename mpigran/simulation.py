@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .guards import check_state, report_limiting_particle
 from .integrators import STAGE_SHIFT, evolved_fields, get_scheme
 from .outputs import OutputFields, RunState

@@ -8,7 +8,8 @@ two symmetric updates), and the cell-list search. Usage: .venv/bin/python script
 import time, numpy as np, math
 from numba import njit
 from mpigran.neighbours import PairFinder
-from mpigran.physics.pairs import pass1, kernel_constants, _grad_factor
+from mpigran.kernels import grad_factor as _grad_factor, kernel_constants
+from mpigran.physics.pairs import pass1
 
 @njit(cache=False, fastmath=False)
 def pack(x, v, m, rho, out):

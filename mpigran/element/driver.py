@@ -17,7 +17,6 @@ solver ~1e5 times during a fast ramp; ``n_cutoffs`` counts all cuts.
 from __future__ import annotations
 
 import csv
-import math
 import os
 
 import numpy as np

@@ -12,7 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .. import __version__
+from ..version import __version__
 
 # Units of output fields (SI, docs/method.md §1); per-dataset attribute "unit".
 UNITS = {

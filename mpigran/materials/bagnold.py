@@ -71,9 +71,15 @@ def bagnold_stresses(l, sigma_h, prm, out):
 
 
 @njit(cache=True, fastmath=False)
+def shear_viscosity(l33, k_v, dstar):
+    """eta = 2 k_v sqrt(J2(D)) (Pa s) of L [3,3] (1/s); dstar [3,3] is scratch."""
+    _, j2 = _dev_rate(l33, dstar)
+    return 2.0 * k_v * math.sqrt(j2)
+
+
+@njit(cache=True, fastmath=False)
 def equivalent_viscosity(l, k_v, out):
     """eta = 2 k_v sqrt(J2) (Pa s, paper section 5.2): L [n,3,3] -> out [n]."""
     dstar = np.empty((3, 3))
     for p in range(l.shape[0]):
-        _, j2 = _dev_rate(l[p], dstar)
-        out[p] = 2.0 * k_v * math.sqrt(j2)
+        out[p] = shear_viscosity(l[p], k_v, dstar)

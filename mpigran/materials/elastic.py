@@ -13,6 +13,14 @@ import numpy as np
 from numba import njit
 
 
+def elastic_moduli(mat):
+    """(K, G) in Pa from the material's Young's modulus E and Poisson's ratio nu."""
+    E, nu = mat["E"], mat["nu"]
+    K = E / (3.0 * (1.0 - 2.0 * nu))
+    G = E / (2.0 * (1.0 + nu))
+    return K, G
+
+
 @njit(cache=True, fastmath=False)
 def _component(a, b, D, W, S, trd, lam, G):
     # 2G D_ab + (K - 2G/3) trD delta_ab  (= 2G D* + K trD I)  + (W S - S W)_ab

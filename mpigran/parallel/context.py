@@ -26,15 +26,8 @@ class ParallelContext:
         """One-rank context (COMM_SELF) for serial unit tests and tools."""
         return cls(MPI.COMM_SELF)
 
-    @property
-    def is_root(self) -> bool:
-        return self.rank == 0
-
     def barrier(self):
         self.comm.Barrier()
-
-    def wtime(self) -> float:
-        return MPI.Wtime()
 
     def __repr__(self):
         return f"ParallelContext(rank={self.rank}, size={self.size})"

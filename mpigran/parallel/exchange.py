@@ -6,8 +6,9 @@ rank may send to itself (image shift s != 0), which is a local copy. Ghost
 rows are ordered by source rank, then shift index, then source row, so the
 ghost layout is deterministic. ``build`` finds the ghosts and sends the first
 fields; ``refresh`` resends other fields to the same ghosts (e.g. sigma
-between the two pair passes, design property 4), optionally overlapped with
-interior work via ``start_refresh`` / ``finish_refresh``.
+between the two pair passes, design property 4). Every transfer is posted
+non-blocking and waited for at once (``_Pending``); overlapping a refresh with
+interior work (issue 19) would wait later instead.
 """
 from __future__ import annotations
 
@@ -110,21 +111,15 @@ class Halo:
         p.set_ghost_count(int(offs[-1]))
         self._start(p, fields, "build", t0).wait()
 
-    def start_refresh(self, p, fields):
-        """Post the resend of ``fields`` to the current ghosts; returns a handle."""
+    def refresh(self, p, fields):
+        """Resend ``fields`` to the ghosts of the last ``build`` (same rows, same order)."""
         t0 = time.perf_counter()
         pl = self._plan
         if pl is None or pl["p"] != id(p) or pl["n_owned"] != p.n_owned \
                 or p.n_ghost != pl["n_ghost"]:
             raise RuntimeError("Halo.refresh: owned set or ghosts changed since "
                                "build(); call build() again (e.g. after migrate)")
-        return self._start(p, fields, "refresh", t0)
-
-    def finish_refresh(self, handle):
-        handle.wait()
-
-    def refresh(self, p, fields):
-        self.start_refresh(p, fields).wait()
+        self._start(p, fields, "refresh", t0).wait()
 
     def _start(self, p, fields, phase, t0):
         fields = list(dict.fromkeys(["x", *fields] if phase == "build" else fields))

@@ -17,7 +17,7 @@ class ElasticStage:
     """Isotropic linear elasticity, Jaumann rate (verification material)."""
 
     def __init__(self, mat):
-        from ..scenes.elastic_pulse import elastic_moduli
+        from ..materials.elastic import elastic_moduli
         self.K, self.G = elastic_moduli(mat)
         self.rho_ref = mat["rho"]
         self.counts = {}

@@ -6,7 +6,7 @@ when j is owned (j < n_owned), row j with the mirrored term, using
 grad_j W_ji = -grad_i W_ij, so each pair is visited once.
 
 The kernel gradient grad_i W_ij = W'(r)/r (x_i - x_j) is computed inside each
-pass from the positions (``_grad_factor``), never stored per pair: a stored
+pass from the positions (``kernels.grad_factor``), never stored per pair: a stored
 [pair, dim] gradient costs ~0.5 kB per particle at h/dx = 2 and a memory
 round trip per pass (issue 9), while recomputing it is a sqrt and a short
 polynomial on r^2, which the passes need anyway.
@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..kernels import alpha_d, dw_over_r_c6, w_c6
+from ..kernels import dw_over_r_c6, grad_factor as _grad_factor, kernel_constants, w_c6
 from .viscosity import monaghan_pi, non_affine_2d
 
 # Voigt index of tensor entry (a, b), 3-D axes.
@@ -61,26 +61,6 @@ def pair_kernel(x, pi, pj, h, dim, out=None):
         w, gradw = out[0][:n], out[1][:n]
     pair_kernel_into(x, pi, pj, float(h), w, gradw)
     return w, gradw
-
-
-@njit(cache=True, fastmath=False)
-def kernel_constants(h, dim):
-    """(1/h, -5.5 alpha_d / h^2): the per-call constants of ``_grad_factor``."""
-    return 1.0 / h, -5.5 * alpha_d(h, dim) / (h * h)
-
-
-@njit(cache=True, fastmath=False, inline="always")
-def _grad_factor(r2, inv_h, fac):
-    """(dW/dr)/r of Wendland C6 from r^2 (kernel_and_operators.md §1); zero for r >= 2h.
-
-    Same polynomial as ``kernels.dw_over_r_c6`` with the constants hoisted.
-    """
-    q = math.sqrt(r2) * inv_h
-    if q >= 2.0:
-        return 0.0
-    t = 1.0 - 0.5 * q
-    t2 = t * t
-    return fac * t2 * t2 * t2 * t * ((4.0 * q + 3.5) * q + 1.0)
 
 
 @njit(cache=True, fastmath=False)

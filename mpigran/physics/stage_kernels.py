@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..materials.bagnold import _dev_rate
+from ..materials.bagnold import shear_viscosity
 from ..particles import GRANULAR, WALL
 
 
@@ -85,8 +85,7 @@ def max_kinematic_viscosity(l, rho, k_v):
     dstar = np.empty((3, 3))
     m = 0.0
     for p in range(l.shape[0]):
-        _, j2 = _dev_rate(l[p], dstar)
-        m = max(m, 2.0 * k_v * math.sqrt(j2) / rho[p])
+        m = max(m, shear_viscosity(l[p], k_v, dstar) / rho[p])
     return m
 
 

@@ -14,14 +14,8 @@ from ..domain import Domain
 from .base import Scene, cells_along, lattice_block
 
 
-def elastic_moduli(mat):
-    E, nu = mat["E"], mat["nu"]
-    K = E / (3.0 * (1.0 - 2.0 * nu))
-    G = E / (2.0 * (1.0 + nu))
-    return K, G
-
-
 def setup(job):
+    from ..materials.elastic import elastic_moduli
     sc, mat = job["scene"], job["material"]
     dim, dx = sc["dim"], sc["dx"]
     h = sc["h_over_dx"] * dx

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..particles import GRANULAR, WALL
+from ..particles import GRANULAR
 
 # Particle fields of a momentum-solving granular scene with walls.
 FIELDS = ["v", "rho", "sigma_h", "sigma", "L", "drho", "dv", "dsigma_h",

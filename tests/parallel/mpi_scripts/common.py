@@ -101,11 +101,10 @@ def check_halo(ctx, domain, decomp, halo, p, radius):
         d = np.diff(key, axis=0)
         first = np.array([next((c for c in r if c != 0), 0) for r in d])
         assert np.all(first > 0), "ghosts not ordered by (source rank, shift, row)"
-    # refresh: new owned values must reach the ghosts, overlapped with "interior work"
+    # refresh: new owned values must reach the ghosts
     p.owned("v")[:] *= 3.0
     p.owned("x")[:] += 1e-9
-    h = halo.start_refresh(p, ["v", "x"])
-    halo.finish_refresh(h)
+    halo.refresh(p, ["v", "x"])
     assert np.array_equal(p.ghosts("v"), 3.0 * vals["v"]), "refresh v wrong"
     x_all2 = gatherv_rows(ctx, p.owned("x"), all_ranks=True)
     assert np.array_equal(p.ghosts("x"), x_all2[src] + shifts[sidx]), "refresh x wrong"
