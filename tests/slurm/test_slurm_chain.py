@@ -13,7 +13,7 @@ on Slurm's default MpiDefault=none:
   reference  one uninterrupted job (item 17: it starts only with srun --mpi=pmix);
   link 1     SIGUSR1 (scancel --signal=USR1: to every task of the step, as Slurm's
              --signal=USR1@N without "B:") while the ranks are still starting -- they have
-             installed the stop handler but not yet written the run log's header (item 19):
+             installed the stop handler but not yet loaded MPI (item 19):
              it stops at step 1 with a checkpoint, exit 0, and resubmits itself;
   link 2     the resubmitted job (item 18: 2 tasks, 9 min, USR1@45 carried) restarts from
              that checkpoint and gets SIGUSR1 in the middle of the run: stops and resubmits;
@@ -39,6 +39,7 @@ import numpy as np
 import pytest
 
 from helpers import PY, ROOT
+from startup_probe import wait_catching_before_mpi
 
 pytestmark = pytest.mark.mpi
 
@@ -47,7 +48,6 @@ JOB = os.path.join(ROOT, "jobs", "collapse_quick.toml")
 T_END = 0.2                  # s: 0.1 s settling behind the gate + 0.2 s of collapse; ~900 steps
 RTOL = 1e-12                 # of each field's largest magnitude
 DAEMONS = ("munged", "slurmctld", "slurmd")
-SIGCGT_USR1 = 1 << (signal.SIGUSR1 - 1)
 
 
 def _free_port():
@@ -226,32 +226,6 @@ def cluster(tmp_path_factory):
 
 # -- the run's side -----------------------------------------------------------------------------
 
-def _rank_pids(out_dir):
-    """Pids of this run's ranks (python -m mpigran run ... output.path=out_dir), srun excluded."""
-    pids = []
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            with open(f"/proc/{d}/cmdline", "rb") as fh:
-                argv = fh.read().decode(errors="replace").split("\0")
-        except OSError:
-            continue
-        if "run" in argv and "mpigran" in argv and f"output.path={out_dir}" in argv \
-                and not os.path.basename(argv[0]).startswith(("srun", "bash", "sh")):
-            pids.append(int(d))
-    return pids
-
-
-def _catches_usr1(pid):
-    try:
-        with open(f"/proc/{pid}/status") as fh:
-            line = next(ln for ln in fh if ln.startswith("SigCgt:"))
-        return bool(int(line.split()[1], 16) & SIGCGT_USR1)
-    except (OSError, StopIteration, ValueError):
-        return False
-
-
 def _read(path):
     try:
         with open(path, errors="replace") as fh:
@@ -328,18 +302,10 @@ def test_chain_under_slurm_matches_uninterrupted_run(cluster, tmp_path):
     state, text = _finished(cluster, ref, work)
     assert state == "COMPLETED" and "mpigran.sbatch: run completed" in text, f"{state}:\n{text[-3000:]}"
 
-    # Link 1: SIGUSR1 in start-up, once every rank catches it and before the run's log header.
+    # Link 1: SIGUSR1 in start-up: once every rank catches it, each before it has loaded MPI.
     link1 = _submit(cluster, work, chain_dir)
     _running(cluster, link1)
-    log = f"{chain_dir}/run.log"
-
-    def ranks_ready():
-        if "particles" in _read(log):
-            raise AssertionError("the run logged its header before every rank caught SIGUSR1: "
-                                 "the stop handler is not installed in start-up")
-        pids = _rank_pids(chain_dir)
-        return len(pids) == 2 and all(_catches_usr1(p) for p in pids)
-    _wait("both ranks of link 1 to catch SIGUSR1", ranks_ready, 60, 0.02)
+    wait_catching_before_mpi(f"output.path={chain_dir}", 2, signal.SIGUSR1, 60)
     cluster.run(["scancel", "--signal=USR1", str(link1)])
     state, text = _finished(cluster, link1, work)
     assert state == "COMPLETED", f"link 1 ended {state} (a rank killed by the signal?):\n{text[-3000:]}"
