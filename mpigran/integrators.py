@@ -8,19 +8,17 @@ here use two rate evaluations per step and are second order:
       phi*     = phi^n + dt/2 F(phi^n)
       phi**    = phi^n + dt/2 F(phi*)
       phi^n+1  = 2 phi** - phi^n   (= phi^n + dt F(phi*): the midpoint rule)
-* ``kick_drift_kick`` is registered under that job name but implemented as
-  Heun's trapezoidal rule (explicit RK2): phi* = phi^n + dt F(phi^n),
-  phi^n+1 = phi^n + dt/2 (F(phi^n) + F(phi*)). A true one-evaluation
-  leapfrog is not second order here because the stress and density rates
-  depend on v itself (documented in docs/numerics.md).
+* ``heun``: Heun's trapezoidal rule (explicit RK2): phi* = phi^n + dt F(phi^n),
+  phi^n+1 = phi^n + dt/2 (F(phi^n) + F(phi*)). Its old job name
+  ``kick_drift_kick`` (``DEPRECATED``) still runs it, with a warning: a true
+  one-evaluation leapfrog is not second order here because the stress and
+  density rates depend on v itself (documented in docs/numerics.md).
 
 The step function receives ``evaluate(t)`` which fills the rate fields of
 the owned particles for the current state, and ``after_stage(t)`` which
 applies the guards (tension cut-off, void-ratio cap) and imposed motions.
 """
 from __future__ import annotations
-
-import numpy as np
 
 # evolved field -> (rate field, saved copy at t^n)
 EVOLVED = {
@@ -52,7 +50,8 @@ def _axpy_from_saved(p, fields, a, rates):
     """
     for f in fields:
         phi = p.owned(f)
-        np.multiply(rates[f], a, out=phi)
+        phi[...] = rates[f]          # then * a in place: the product np.multiply would give,
+        phi *= a                     # and this module stays importable without numpy (jobfile)
         phi += p.owned(EVOLVED[f][1])
 
 
@@ -94,17 +93,22 @@ def _rate_copies(p, fields):
     return {f: p.owned(EVOLVED[f][0]).copy() for f in fields}
 
 
+# Old job names -> the scheme they run (the job loader warns about them).
+DEPRECATED = {"kick_drift_kick": "heun"}
+
 SCHEMES = {
     "predictor_corrector": step_predictor_corrector,
-    "kick_drift_kick": step_heun,
+    "heun": step_heun,
 }
+SCHEMES.update({old: SCHEMES[new] for old, new in DEPRECATED.items()})
 
 # Largest fraction of dt by which positions move between the evaluations of a
 # step (x* = x^n + a dt v^n): sizes the pair-list skin of a step.
 STAGE_SHIFT = {
     "predictor_corrector": 0.5,
-    "kick_drift_kick": 1.0,
+    "heun": 1.0,
 }
+STAGE_SHIFT.update({old: STAGE_SHIFT[new] for old, new in DEPRECATED.items()})
 
 
 def get_scheme(name):

@@ -71,7 +71,7 @@ byte-order mark is accepted), and consistency:
 - a periodic box length (`periodic` below) shorter than two kernel support
   radii, 2 * (2h) with h = h_over_dx * dx, or a particle meets its own image twice;
 - `wall_layers * dx` thinner than the kernel support 2h (docs/walls.md §1);
-- collapse `floor_length` < `pile_width`;
+- collapse `floor_length` < 1.5 x `pile_width`;
 - `e0 < e_min` or `e0 > e_max`; `3 * p_seed <= p_tol` (the seed would be cut
   again, method/constitutive_model.md §6.2);
 - a material key of the other model (e.g. `E` with preset table4);

@@ -20,6 +20,9 @@ same [scene] section as SCENE_COMMON. [material] keys split by model.
 """
 from typing import NamedTuple
 
+from ..integrators import DEPRECATED as _OLD_INTEGRATORS, SCHEMES as _INTEGRATORS
+from ..materials.presets import MATERIAL_DEFAULTS as _MD
+
 
 class _Marker:
     def __init__(self, name):
@@ -95,7 +98,7 @@ SCENE_KEYS = {
     "collapse": {
         "pile_width": Key("float", 0.2, "m", "(0, inf)", help="initial pile width (method/scenes.md §4)"),
         "pile_height": Key("float", 0.1, "m", "(0, inf)", help="initial pile height"),
-        "floor_length": Key("float", 0.6, "m", "(0, inf)", help="floor length (>= pile_width)"),
+        "floor_length": Key("float", 0.6, "m", "(0, inf)", help="floor length (>= 1.5 x pile_width)"),
         "settle_time": Key("float", 0.1, "s", "[0, inf)", help="settling time before release"),
         "K0": Key("float", DERIVED, "", "(0, 2]",
                   help="geostatic stress ratio; omitted: 1 - sin(phi) from [material] phi_deg"),
@@ -153,20 +156,20 @@ MATERIAL_GRANULAR = {
                    help="friction angle, analytic targets only (resolved also as phi in rad)"),
     "rho_s": Key("float", REQUIRED, "kg/m^3", "(0, inf)", help="grain density; rho = rho_s / (1 + e)"),
     "e0": Key("float", REQUIRED, "", "(0, inf)", help="initial void ratio, e_min <= e0 <= e_max"),
-    "p_tol": Key("float", 1.0, "Pa", "(0, inf)", help="cut-off: tr T >= -p_tol resets T to the seed (method/constitutive_model.md §6.2)"),
-    "p_seed": Key("float", 1.0, "Pa", "(0, inf)", help="seed state T = -p_seed I; needs 3 p_seed > p_tol"),
+    "p_tol": Key("float", _MD["p_tol"], "Pa", "(0, inf)", help="cut-off: tr T >= -p_tol resets T to the seed (method/constitutive_model.md §6.2)"),
+    "p_seed": Key("float", _MD["p_seed"], "Pa", "(0, inf)", help="seed state T = -p_seed I; needs 3 p_seed > p_tol"),
     "tension_cutoff": Key("str", "isotropic", choices=("isotropic", "rankine"),
                           help='"isotropic": a cut-off point is reset to the seed; "rankine": tensile '
                                'principal stresses are clipped to K_a times the major compression, '
                                'K_a from phi_deg (docs/rest_state.md)'),
-    "eps_crt": Key("float", 1e-3, "", "(0, inf)", help="guard e_crt >= e_min + eps_crt (method/constitutive_model.md §6.3)"),
-    "e_max": Key("float", 1.5, "", "(0, inf)", help="void-ratio cap (method/constitutive_model.md §6.4)"),
-    "gasified_trace": Key("float", 10.0, "Pa", "[0, inf)",
+    "eps_crt": Key("float", _MD["eps_crt"], "", "(0, inf)", help="guard e_crt >= e_min + eps_crt (method/constitutive_model.md §6.3)"),
+    "e_max": Key("float", _MD["e_max"], "", "(0, inf)", help="void-ratio cap (method/constitutive_model.md §6.4)"),
+    "gasified_trace": Key("float", _MD["gasified_trace"], "Pa", "[0, inf)",
                           help="isotropic sigma_v dropped where tr D > 0 and |tr sigma_h| < this (method/constitutive_model.md §4)"),
-    "bagnold": Key("bool", True, help="include the collisional (Bagnold) stress"),
+    "bagnold": Key("bool", _MD["bagnold"], help="include the collisional (Bagnold) stress"),
     # Intergranular strain (Niemunis & Herle 1997; docs/rest_state.md): an elastic range
     # for strain cycles smaller than igs_R, so resting bodies do not ratchet. Off: eq. 3 as is.
-    "intergranular_strain": Key("bool", False,
+    "intergranular_strain": Key("bool", _MD["intergranular_strain"],
                                 help="intergranular-strain extension of eq. 3 (docs/rest_state.md)"),
     "igs_R": Key("float", 1e-4, "", "(0, 1)", help="size of the elastic range (strain)"),
     "igs_m_R": Key("float", 5.0, "", "[1, inf)", help="stiffness multiplier after a 180 deg strain reversal"),
@@ -188,7 +191,9 @@ OUTPUT_FIELDS = ("id", "x", "v", "rho", "e", "sigma", "sigma_h", "p", "kind", "m
 SECTIONS = {
     "numerics": {
         "integrator": Key("str", "predictor_corrector",
-                          choices=("predictor_corrector", "kick_drift_kick"), help="time integrator (method/time_stepping.md §1)"),
+                          choices=tuple(_INTEGRATORS),
+                          help="time integrator (method/time_stepping.md §1); "
+                               + "; ".join(f"{old}: deprecated name of {new}" for old, new in _OLD_INTEGRATORS.items())),
         "chi": Key("float", 0.1, "", "(0, 1]", help="Courant factor of eq. 30"),
         "c": Key("float", 80.0, "m/s", "(0, inf)", help="numerical sound speed (eq. 30, Pi_ij)"),
         "c_from_state": Key("bool", True, help="raise c to the state's wave speed (method/time_stepping.md §3)"),

@@ -8,6 +8,7 @@ import difflib
 import math
 import os
 
+from ..integrators import DEPRECATED as DEPRECATED_INTEGRATORS
 from ..materials.presets import PRESETS, PER_KPA_KEYS, DEGREE_KEYS
 from .schema import (DERIVED, REQUIRED, MATERIAL_BY_MODEL, MATERIAL_COMMON,
                      MATERIAL_ELASTIC, MATERIAL_GRANULAR, SCENE_COMMON, SCENE_KEYS,
@@ -17,6 +18,10 @@ PA_PER_KPA = 1e3   # 1/kPa -> 1/Pa: divide by 1e3 (docs/method.md §1; exact for
 # Particle spacings per axis: beyond this, lattice counts and the id arithmetic lose meaning
 # long before memory runs out (the particle count itself is checked against memory at run).
 MAX_CELLS_PER_AXIS = 1e9
+# collapse: floor_length >= this x pile_width, so the floor reaches past the gate by at least
+# half the pile (the rule scenes/collapse.py applied; the committed jobs use 3 x, since the
+# run-out (L - L0)/L0 is ~0.7, docs/method/scenes.md §4)
+FLOOR_OVER_PILE = 1.5
 
 
 class JobError(Exception):
@@ -216,9 +221,9 @@ def _consistency(chk, job):
     if "wall_layers" in table and sc["wall_layers"] * dx < 2.0 * h:
         chk.fail("scene", "wall_layers", f"{sc['wall_layers']} layers * dx = {sc['wall_layers'] * dx:.6g} m "
                                          f"thinner than the kernel support 2h = {2.0 * h:.6g} m (docs/walls.md §1)")
-    if sc["kind"] == "collapse" and sc["floor_length"] < sc["pile_width"]:
-        chk.fail("scene", "floor_length", f"{sc['floor_length']!r} m shorter than pile_width "
-                                          f"{sc['pile_width']!r} m")
+    if sc["kind"] == "collapse" and sc["floor_length"] < FLOOR_OVER_PILE * sc["pile_width"]:
+        chk.fail("scene", "floor_length", f"{sc['floor_length']!r} m shorter than {FLOOR_OVER_PILE:g} x "
+                                          f"pile_width = {FLOOR_OVER_PILE * sc['pile_width']:g} m")
     if mat["model"] == "hypoplastic_bagnold":
         if mat["e0"] < mat["e_min"]:
             chk.fail("material", "e0", f"e0 = {mat['e0']!r} below e_min = {mat['e_min']!r}")
@@ -244,6 +249,10 @@ def _consistency(chk, job):
     if out["interval"] > tm["t_end"]:
         chk.warnings.append(f"{chk.name}: [output] key 'interval': {out['interval']!r} s > t_end = "
                             f"{tm['t_end']!r} s: only the initial and final states are written")
+    old = job["numerics"]["integrator"]
+    if old in DEPRECATED_INTEGRATORS:
+        chk.warnings.append(f"{chk.name}: [numerics] key 'integrator': {old!r} is the deprecated name of "
+                            f"{DEPRECATED_INTEGRATORS[old]!r}: write integrator = \"{DEPRECATED_INTEGRATORS[old]}\"")
 
 
 def _derive(chk, job, stem):

@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from . import presets
+from .presets import MATERIAL_DEFAULTS
 
 (I_C1, I_C2, I_C3, I_C4, I_EMIN, I_P1, I_P2, I_P3, I_Q1, I_Q2, I_Q3,
  I_KV, I_TAN_AI, I_RHO_S, I_E0, I_P_TOL, I_P_SEED, I_EPS_CRT, I_E_MAX,
@@ -19,9 +20,9 @@ from . import presets
  I_IGS_CHI) = range(27)
 NPARAM = 27
 
-# Guard defaults (docs/method/constitutive_model.md §6.5); all are job inputs.
-DEFAULTS = dict(e0=0.9, p_tol=1.0, p_seed=1.0, eps_crt=1e-3, e_max=1.5,
-                gasified_trace=10.0, bagnold=True)
+# The guard keys' defaults (docs/method/constitutive_model.md §6.5) are the job schema's
+# (presets.MATERIAL_DEFAULTS). e0 has no default: slot I_E0 holds the job's initial void
+# ratio for reference (no kernel reads it; the void ratio comes from rho), NaN without one.
 
 REQUIRED = ("c1", "c2", "c3", "c4", "e_min", "p1", "p2", "p3", "q1", "q2",
             "q3", "k_v", "alpha_i", "rho_s")
@@ -32,7 +33,7 @@ def pack(material: dict) -> np.ndarray:
     missing = [k for k in REQUIRED if k not in material]
     if missing:
         raise KeyError(f"material lacks {missing}")
-    m = {**DEFAULTS, **material}
+    m = {**MATERIAL_DEFAULTS, **material}
     if not 3.0 * m["p_seed"] > m["p_tol"]:
         # docs/method/constitutive_model.md §6.2: otherwise the seed state is cut again at once.
         raise ValueError(f"need 3*p_seed > p_tol (p_seed={m['p_seed']}, p_tol={m['p_tol']})")
@@ -40,15 +41,16 @@ def pack(material: dict) -> np.ndarray:
     for idx, key in ((I_C1, "c1"), (I_C2, "c2"), (I_C3, "c3"), (I_C4, "c4"),
                      (I_EMIN, "e_min"), (I_P1, "p1"), (I_P2, "p2"), (I_P3, "p3"),
                      (I_Q1, "q1"), (I_Q2, "q2"), (I_Q3, "q3"), (I_KV, "k_v"),
-                     (I_RHO_S, "rho_s"), (I_E0, "e0"), (I_P_TOL, "p_tol"),
+                     (I_RHO_S, "rho_s"), (I_P_TOL, "p_tol"),
                      (I_P_SEED, "p_seed"), (I_EPS_CRT, "eps_crt"),
                      (I_E_MAX, "e_max"), (I_GAS_TRACE, "gasified_trace")):
         prm[idx] = float(m[key])
-    if m.get("intergranular_strain", False):      # materials/intergranular.py
+    if m["intergranular_strain"]:      # materials/intergranular.py
         prm[I_IGS] = 1.0
         for idx, key in ((I_IGS_R, "igs_R"), (I_IGS_MR, "igs_m_R"), (I_IGS_MT, "igs_m_T"),
                          (I_IGS_BR, "igs_beta_r"), (I_IGS_CHI, "igs_chi")):
             prm[idx] = float(m[key])
+    prm[I_E0] = float(m["e0"]) if "e0" in m else math.nan
     prm[I_TAN_AI] = math.tan(float(m["alpha_i"]))
     prm[I_BAGNOLD] = 1.0 if m["bagnold"] else 0.0
     return prm
@@ -68,6 +70,6 @@ def material_from_preset(name: str, **overrides) -> dict:
     mat["alpha_i"] = math.radians(src["alpha_i_deg"])
     if "phi_deg" in src:
         mat["phi"] = math.radians(src["phi_deg"])
-    mat.update(DEFAULTS)
+    mat.update(MATERIAL_DEFAULTS)
     mat.update(overrides)
     return mat

@@ -27,3 +27,9 @@ PRESETS = {"table1": TABLE1, "table2": TABLE2, "table4": TABLE4, "collapse": COL
 # Keys converted from job units to SI when the job is resolved.
 PER_KPA_KEYS = ("p3", "q3")          # 1/kPa -> 1/Pa: multiply by 1e-3
 DEGREE_KEYS = ("alpha_i_deg", "phi_deg")
+
+# Defaults of the [material] guard keys (docs/jobfile.md): the job schema's defaults and
+# the ones ``params.material_from_preset`` fills in, so there is one table of them.
+# e0 has none (every job states it).
+MATERIAL_DEFAULTS = dict(p_tol=1.0, p_seed=1.0, eps_crt=1e-3, e_max=1.5, gasified_trace=10.0,
+                         bagnold=True, intergranular_strain=False)

@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from .bagnold import bagnold_stress
-from .hypoplastic import density_function, rate_given_ie, hypoplastic_rate_scratch
+from .hypoplastic import TR_TINY, density_function, rate_given_ie, hypoplastic_rate_scratch
 from .intergranular import igs_rate_scratch
 from .params import (I_BAGNOLD, I_IGS, I_IGS_MR, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
                      I_RHO_S, I_TAN_AI)
@@ -119,8 +119,8 @@ def p_wave_speed_bound(sigma_h, rho, prm):
     for p in range(sigma_h.shape[0]):
         to_33(sigma_h[p], t)
         tr_t = t[0, 0] + t[1, 1] + t[2, 2]
-        if tr_t > -1e-300:
-            continue                          # stress-free: no frictional stiffness
+        if tr_t > -TR_TINY:
+            continue                          # stress-free (or tensile): no frictional stiffness
         e = prm[I_RHO_S] / rho[p] - 1.0
         i_e = max(abs(density_function(tr_t, e, prm)), 1.0)
         for i in range(3):

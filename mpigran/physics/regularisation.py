@@ -17,12 +17,13 @@ Scaling the offsets by h makes M_i dimensionless, so its condition number
 is a meaningful threshold; beta is then per unit (x/h).
 
 Particles with fewer than ``min_neighbours`` (default dim + 2) granular
-neighbours (self excluded) or with cond_2(M_i) > ``cond_max`` (default 1e4,
-a job input) are left unfiltered and counted. cond_2 = lambda_max /
+neighbours (self excluded) or with cond_2(M_i) > ``cond_max`` (the job's
+numerics.regularise_cond_max) are left unfiltered and counted. cond_2 = lambda_max /
 lambda_min of the symmetric M_i, from a small cyclic Jacobi eigen-solve
 that also gives M_i^-1 e0 (no LAPACK call, no allocation per particle).
 
-Weights. ``weight="sph"`` (default) uses the pair list's W_ij (Wendland C6)
+Weights (the job's numerics.regularise_weight; its default is the hat). ``weight="sph"``
+uses the pair list's W_ij (Wendland C6)
 (the kernel itself). On a regular lattice its one-pass response
 to the 2 dx layer mode (-1)^k_z is sum_j W_ij (-1)^k_j / sum_j W_ij = 0.45
 in 2-D and 0.47 in 3-D at h = 1.3 dx (checkerboard (-1)^(i+k): 0.18 / 0.07):
@@ -45,7 +46,6 @@ from numba import njit
 from ..kernels import pair_r2, w_c6
 from ..particles import GRANULAR
 
-COND_MAX = 1.0e4      # default job threshold on cond_2(M_i)
 JACOBI_SWEEPS = 30    # cyclic Jacobi on <= 4x4 converges in < 10 sweeps
 JACOBI_TOL = 1e-30    # relative off-diagonal size at which Jacobi stops
 
@@ -241,8 +241,8 @@ class MlsScratch:
         return self.wf[:npair]
 
 
-def mls_filter(pi, pj, w, x, m, rho, kind, sigma_h, n_owned, h,
-               cond_max=COND_MAX, min_neighbours=None, weight="sph", scratch=None):
+def mls_filter(pi, pj, w, x, m, rho, kind, sigma_h, n_owned, h, *,
+               cond_max, weight, min_neighbours=None, scratch=None):
     """Filter sigma_h [row, 6] in place on owned GRANULAR rows; returns n_skipped.
 
     pi, pj, w: half pair list and W_ij (the same list as the pair passes);

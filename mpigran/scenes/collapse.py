@@ -8,8 +8,6 @@ out of reach of the flow (the global particle count, and the ids, stay fixed).
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..domain import Domain
@@ -28,10 +26,7 @@ def setup(job):
     nx = cells_along(W, dx, "pile_width")
     nz = cells_along(H, dx, "pile_height")
     nf = cells_along(Lf, dx, "floor_length")
-    if Lf < 1.5 * W:
-        raise ValueError(f"[scene] key 'floor_length' = {Lf} m: must be at least 1.5 x pile_width")
-    phi = mat.get("phi") or math.radians(22.0)
-    K0 = sc["K0"] if sc.get("K0") is not None else 1.0 - math.sin(phi)
+    K0 = sc["K0"]                 # the job's, or 1 - sin(phi) derived when the job is resolved
     rho, g = bulk_density(mat), sc["g"]
     nh = nz + 2 * nw                           # wall height in particles (above the pile)
     park = Lf + 2.0 * nw * dx                 # x offset of the parked gate

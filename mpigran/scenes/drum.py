@@ -20,6 +20,11 @@ from .granular import prologue, EVOLVED, FIELDS, NEEDS, motion_recorder, bulk_de
 from .segments import Segments
 
 
+# Initial stress ratio of the fill: the body settles for settle_time before the drum turns,
+# so the start only has to be near rest (the column's default K0, no job key).
+K0_FILL = 0.5
+
+
 def fill_level(R, fill):
     """Height z_f (centre at 0) where the circular segment below holds fill x pi R^2."""
     def area(z):
@@ -61,7 +66,7 @@ def setup(job):
             x = np.stack([r * np.sin(ang), -r * np.cos(ang)], axis=1)
             sig = None
             if kind == GRANULAR:
-                sig = geostatic_stress(z_f - x[:, 1], rho, g, 0.5, mat["p_seed"])
+                sig = geostatic_stress(z_f - x[:, 1], rho, g, K0_FILL, mat["p_seed"])
             d = particles(x, kind, rho, dx, dim, sig)
             d["m"][:] = rho * dx * (2 * a * r / n)            # ring cell area x rho
             return d

@@ -156,3 +156,13 @@ def test_material_without_preset_needs_every_constant():
     d["material"] = {"preset": "table1", "e0": 0.85}
     assert {k: v for k, v in spelled.items() if k != "preset"} == \
         {k: v for k, v in resolve_dict(d)["material"].items() if k != "preset"}
+
+
+def test_deprecated_integrator_name_runs_heun_with_a_warning(minimal):
+    """issue 15 item 5: kick_drift_kick ran Heun's method; the name stays accepted, with a warning."""
+    from mpigran.integrators import SCHEMES, STAGE_SHIFT
+    old = load_job(minimal, sets=["numerics.integrator=kick_drift_kick"])
+    assert any("'kick_drift_kick' is the deprecated name of 'heun'" in w for w in old["_warnings"])
+    new = load_job(minimal, sets=["numerics.integrator=heun"])
+    assert not any("integrator" in w for w in new["_warnings"])
+    assert SCHEMES["kick_drift_kick"] is SCHEMES["heun"] and STAGE_SHIFT["kick_drift_kick"] == STAGE_SHIFT["heun"]

@@ -32,6 +32,7 @@ def setup(x, n_owned=None, kind=None, rng=None):
 
 
 def run(s, sigma, **kw):
+    kw = {"cond_max": 1.0e4, "weight": "sph", **kw}     # the filter's own settings unless given
     return mls_filter(s["pi"], s["pj"], s["w"], s["x"], s["m"], s["rho"], s["kind"],
                       sigma, s["n_owned"], H, **kw)
 
