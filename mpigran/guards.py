@@ -16,7 +16,7 @@ def check_state(p, scene, job, step):
     n = p.n_owned
     if n == 0:
         return None
-    from .physics.stage_kernels import fastest_granular, first_non_finite
+    from .physics.particle_loops import fastest_granular, first_non_finite
     ids = p.owned("id")
     for f in CHECKED:
         if not p.has(f):

@@ -25,7 +25,7 @@ from .guards import check_state, report_limiting_particle
 from .integrators import STAGE_SHIFT, evolved_fields, get_scheme
 from .outputs import OutputFields, RunState
 from .parallel.decomposition import RCB, rebalance
-from .physics.constitutive import make_stage
+from .physics.constitutive import make_material
 from .physics.rates import RateEvaluator, pair_skin
 from .schedule import SignalFlag, filter_due, landing_step, steps_remain
 from .scenes import setup_scene
@@ -49,8 +49,8 @@ class Simulation:
         self.decomp.compute(ctx, self.p.owned("x"), self.p.owned("id"))
         self.halo = Halo(ctx, scene.domain, self.decomp, 2.0 * scene.h)
         self.halo.migrate(self.p)
-        self.stage = make_stage(scene, job["material"])
-        self.evaluate = RateEvaluator(scene, self.num, self.stage, self.halo)
+        self.material = make_material(scene, job["material"])   # adapter to the material kernels
+        self.evaluate = RateEvaluator(scene, self.num, self.material, self.halo)
         self.scheme = get_scheme(self.num["integrator"])
         self.fields = evolved_fields(self.p, scene.evolved)
         self.t, self.step, self.dt, self.dt0 = scene.t_start, 0, 0.0, 0.0
@@ -83,17 +83,17 @@ class Simulation:
         self.evaluate(self.p, t)
 
     def _after_stage(self, t):
-        self.stage.after_stage(self.p)
+        self.material.after_stage(self.p)
         self.evaluate.walls.place(self.p, t)
 
     # -- time step --------------------------------------------------------------
     def _global_dt(self, extra_flags=()):
-        dt, self.dt_rule, self.v_max, flags = global_dt(self.p, self.scene, self.job, self.stage, self.reducer,
+        dt, self.dt_rule, self.v_max, flags = global_dt(self.p, self.scene, self.job, self.material, self.reducer,
                                                         self._fastest()[1], self.step, extra_flags)
         return dt, flags
 
     def _fastest(self):
-        from .physics.stage_kernels import fastest_granular
+        from .physics.particle_loops import fastest_granular
         return fastest_granular(self.p.owned("v"), self.p.owned("kind"))
 
     def _pair_skin(self, dt):
@@ -233,7 +233,7 @@ class Simulation:
                 self.history.append(row)
 
     def _summary(self, wall, n_global, status):
-        counts = {k: int(self.reducer.sum(v)) for k, v in self.stage.counts.items()}
+        counts = {k: int(self.reducer.sum(v)) for k, v in self.material.counts.items()}
         return {
             "scene": self.scene.name, "status": status, "steps": self.step, "t": self.t,
             "dt_last": self.dt, "ranks": self.ctx.size, "particles": n_global,

@@ -24,7 +24,7 @@ class StabilityError(RuntimeError):
     """The run cannot continue safely; the message says why and what is needed."""
 
 
-def local_dt(p, scene, num, stage):
+def local_dt(p, scene, num, material):
     """Local candidate (dt, limiting rule) from the rates of the last evaluation."""
     h = scene.h
     inf = math.inf
@@ -34,13 +34,13 @@ def local_dt(p, scene, num, stage):
         L = p.owned("L")
         normL = float(np.sqrt(np.max(np.einsum("nij,nij->n", L, L)))) if len(L) else 0.0
         cand = {"strain_increment": num["dgamma_max"] / normL if normL > 0 else inf}
-        stiff = stage.stiffness_rate(p)
+        stiff = material.stiffness_rate(p)
         cand["stress_ode"] = num["c_s"] / stiff if stiff > 0 else inf
         rule = min(cand, key=cand.get)
         return cand[rule], rule, {}
-    from .physics.stage_kernels import fastest_granular
+    from .physics.particle_loops import fastest_granular
     amax = float(fastest_granular(p.owned("dv"), p.owned("kind"))[1])
-    c_state = stage.wave_speed(p)
+    c_state = material.wave_speed(p)
     c = num["c"]
     # docs/method/time_stepping.md §3: c must bound the real signal speed with margin (c >= 2 c_p).
     c_eff = max(c, C_STATE_MARGIN * c_state) if num["c_from_state"] else c
@@ -48,20 +48,20 @@ def local_dt(p, scene, num, stage):
         "acceleration": num["chi"] * math.sqrt(h / amax) if amax > 0 else inf,
         "sound_speed": num["chi"] * h / c_eff,
     }
-    nu = stage.viscosity(p)
+    nu = material.viscosity(p)
     if nu > 0:
         cand["viscosity"] = num["visc_C"] * h * h / nu
     rule = min(cand, key=cand.get)
     return cand[rule], rule, {"a_max": amax, "c_state": c_state, "c_eff": c_eff}
 
 
-def global_dt(p, scene, job, stage, reducer, v_loc, step, extra_flags=()):
+def global_dt(p, scene, job, material, reducer, v_loc, step, extra_flags=()):
     """One reduction: the global dt and the max of the guard flags, consistent on all ranks.
 
     Returns (dt, limiting rule, global max granular speed from ``v_loc``, reduced flags).
     """
     num = job["numerics"]
-    dt_loc, rule, info = local_dt(p, scene, num, stage)
+    dt_loc, rule, info = local_dt(p, scene, num, material)
     red = reducer.max(np.array([-dt_loc, info.get("c_state", 0.0), v_loc, *extra_flags], dtype=np.float64))
     dt = -red[0]
     if scene.momentum:

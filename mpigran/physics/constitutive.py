@@ -1,6 +1,6 @@
-"""Material stages: adapters from particle fields to the material kernels.
+"""Material adapters: from particle fields to the material kernels.
 
-Each stage offers ``update(p)`` (dsigma_h/dt and the total stress sigma of
+Each adapter offers ``update(p)`` (dsigma_h/dt and the total stress sigma of
 the owned particles from their L), ``after_stage(p)`` (guards applied after
 each integrator stage) and the speeds the time step needs. Kernels are
 imported lazily so a scene compiles only its own material.
@@ -13,7 +13,7 @@ import numpy as np
 
 
 
-class ElasticStage:
+class ElasticMaterial:
     """Isotropic linear elasticity, Jaumann rate (verification material)."""
 
     def __init__(self, mat):
@@ -42,7 +42,7 @@ class ElasticStage:
         return 0.0
 
 
-class GranularStage:
+class GranularMaterial:
     """Hypoplastic frictional stress + Bagnold collisional stress (docs/method/constitutive_model.md)."""
 
     def __init__(self, mat):
@@ -76,7 +76,7 @@ class GranularStage:
                                 self.prm, p.owned("dsigma_h"), p.owned("sigma"))
         # sigma_v of this evaluation, so that after the update the total stress can be
         # rebuilt from the new sigma_h (outputs then show sigma at t^{n+1}, not mid-step)
-        from .stage_kernels import viscous_part
+        from .particle_loops import viscous_part
         n = p.n_owned
         if getattr(self, "_sv_buf", None) is None or len(self._sv_buf) < n:
             self._sv_buf = np.empty((n + n // 4 + 16, 6))
@@ -94,7 +94,7 @@ class GranularStage:
                                                   self.mat["p_seed"], self.k_a)
             self.counts["tension_cutoff"] += int(clipped + reset)
             self.counts["cutoff_seed_resets"] += int(reset)
-        from .stage_kernels import cap_density_and_total_stress
+        from .particle_loops import cap_density_and_total_stress
         sv = getattr(self, "sigma_v", None)
         rebuild = sv is not None and len(sv) == p.n_owned     # else: no evaluation yet, caps only
         n_lo, n_hi = cap_density_and_total_stress(
@@ -123,11 +123,11 @@ class GranularStage:
         """max kinematic Bagnold viscosity nu = 2 k_v sqrt(J2) / rho (m^2/s)."""
         if p.n_owned == 0 or not self.mat["bagnold"]:
             return 0.0
-        from .stage_kernels import max_kinematic_viscosity
+        from .particle_loops import max_kinematic_viscosity
         return float(max_kinematic_viscosity(p.owned("L"), p.owned("rho"), self.mat["k_v"]))
 
 
-def make_stage(scene, mat):
+def make_material(scene, mat):
     if scene.material == "elastic":
-        return ElasticStage(mat)
-    return GranularStage(mat)
+        return ElasticMaterial(mat)
+    return GranularMaterial(mat)

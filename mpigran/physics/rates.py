@@ -30,7 +30,7 @@ import numpy as np
 from ..neighbours import NeighbourGridError, PairFinder
 from .pairs import finish_pass1, momentum, pair_kernel, pass1
 from .renormalisation import renormalise
-from .stage_kernels import add_gravity
+from .particle_loops import add_gravity
 from .walls import wall_set
 
 GHOST_FIELDS = ["x", "v", "rho", "m", "kind", "id"]
@@ -61,15 +61,15 @@ class Timers(dict):
 
 
 class RateEvaluator:
-    def __init__(self, scene, numerics, material_stage, halo):
+    def __init__(self, scene, numerics, material, halo):
         self.scene = scene
         self.dim = scene.dim
         self.h = scene.h
         self.radius = 2.0 * scene.h                    # Wendland C6 support
         self.num = numerics
-        self.material = material_stage
+        self.material = material                      # physics.constitutive adapter
         self.halo = halo
-        self.pairs = PairFinder(scene.dim)
+        self.pair_finder = PairFinder(scene.dim)
         self.gravity = np.asarray(scene.gravity, dtype=np.float64)
         self.timers = Timers()
         self.n_fallback = 0
@@ -110,7 +110,7 @@ class RateEvaluator:
         radius = self.radius + (self._skin or 0.0)
         self.halo.build(p, GHOST_FIELDS, radius)
         try:
-            pi, pj = self.pairs.find(p.x, p.n_owned, radius)
+            pi, pj = self.pair_finder.find(p.x, p.n_owned, radius)
         except NeighbourGridError as exc:      # a particle flung far away (robustness.md)
             row = exc.row
             who = f"particle id {int(p.id[row])}" if row is not None and 0 <= row < p.n_total else "a particle"
@@ -177,7 +177,7 @@ class RateEvaluator:
         t0 = time.perf_counter()
         self._reuse = False                    # the search below replaces the step's list
         self.halo.build(p, GHOST_FIELDS + ["sigma_h"])
-        pi, pj = self.pairs.find(p.x, p.n_owned, self.radius)
+        pi, pj = self.pair_finder.find(p.x, p.n_owned, self.radius)
         w, _ = pair_kernel(p.x, pi, pj, self.h, self.dim)
         n_skip = mls_filter(pi, pj, w, p.x, p.m, p.rho, p.kind, p.sigma_h, p.n_owned, self.h,
                             cond_max=self.num["regularise_cond_max"],

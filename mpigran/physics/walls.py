@@ -132,7 +132,7 @@ class WallSet:
         return self.timers.add("walls", t0)
 
     def freeze_rates(self, p):
-        from .stage_kernels import freeze_wall_rates
+        from .particle_loops import freeze_wall_rates
         freeze_wall_rates(p.owned("drho"), p.owned("dsigma_h"), p.owned("kind"))
 
     def stress(self, p, t, t0):
@@ -165,7 +165,7 @@ class WallSet:
 
     def place(self, p, t):
         """Prescribed wall positions x_b(t) from x_ref (never incremental: no drift)."""
-        from .stage_kernels import reset_fixed_walls
+        from .particle_loops import reset_fixed_walls
         for group, kind in zip(self.groups, self._kinds(p.owned("kind"), p.owned("id"))):
             motion = group[0].motion
             if motion.kind == "fixed":

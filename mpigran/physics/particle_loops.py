@@ -1,4 +1,4 @@
-"""Fused per-particle loops of the material stage and the step control.
+"""Fused per-particle loops of the material adapters and the step control.
 
 Each replaces a chain of numpy temporaries (masks, fancy-indexed copies,
 einsum) that cost ~10 % of a 100k-particle step (issue 9 profile) with one
