@@ -50,10 +50,16 @@ RTOL = 1e-12                 # of each field's largest magnitude
 DAEMONS = ("munged", "slurmctld", "slurmd")
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def _free_ports(n):
+    """n distinct TCP ports free at the moment (bound together, then released)."""
+    socks = [socket.socket() for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def _tail(path, n=15):
@@ -94,6 +100,7 @@ class Cluster:
         self.node = socket.gethostname().split(".")[0]
         self.env = {k: v for k, v in os.environ.items() if not k.startswith(("SLURM_", "SBATCH_", "SRUN_"))}
         self.env["SLURM_CONF"] = self.conf
+        self.env["PATH"] = self.env.get("PATH", "/usr/bin:/bin") + ":/usr/sbin"
 
     def start(self):
         b = self.base
@@ -109,12 +116,13 @@ class Cluster:
                                f"--log-file={b}/munged.log"])
         _wait_or_skip("munged's socket", lambda: os.path.exists(self.sock), 20, f"{b}/munged.log")
         cpus = max(2, os.cpu_count() or 1)
+        ctld_port, slurmd_port = _free_ports(2)
         with open(self.conf, "w") as fh:
             fh.write(f"""\
 ClusterName=mpigrantest
 SlurmctldHost={self.node}(127.0.0.1)
-SlurmctldPort={_free_port()}
-SlurmdPort={_free_port()}
+SlurmctldPort={ctld_port}
+SlurmdPort={slurmd_port}
 SlurmUser=root
 SlurmdUser=root
 AuthType=auth/munge
@@ -215,7 +223,6 @@ def cluster(tmp_path_factory):
     if missing:
         pytest.skip(f"Slurm/munge not installed (missing {', '.join(missing)}): "
                     f"apt-get install slurm-wlm munge (scripts/setup does as root)")
-    os.environ["PATH"] = os.environ.get("PATH", "") + ":/usr/sbin"
     c = Cluster(str(tmp_path_factory.mktemp("slurm")))
     try:
         c.start()
