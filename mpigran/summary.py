@@ -153,9 +153,9 @@ def is_gravity_scene(scene):
 def write_pictures(run_dir, every):
     """The final particle picture (``particles.png``) and, every ``every``-th snapshot, one in
     pictures/ -- all on the final picture's view and the series' colour range."""
-    import mpigran
+    from .io.reader import open_run
     from .viz.pictures import picture_series
-    n = len(mpigran.open_run(run_dir))
+    n = len(open_run(run_dir))
     paths = picture_series(run_dir, [n - 1], run_dir, name=FINAL_PICTURE)
     if every > 0:
         paths += picture_series(run_dir, list(range(0, n, every)), os.path.join(run_dir, PICTURE_DIR))

@@ -39,7 +39,7 @@ def surface_profile(x, z, dx, x_max):
 
 
 def analyse(run_dir, job):
-    import mpigran
+    from ..io.reader import open_run
     sc, mat = job["scene"], job["material"]
     dx, W, H = sc["dx"], sc["pile_width"], sc["pile_height"]
     hist = read_history(run_dir)
@@ -49,7 +49,7 @@ def analyse(run_dir, job):
     ipk = int(np.argmax(ke))
     rest = np.flatnonzero((np.arange(len(t)) > ipk) & (ke < REST_FRACTION * ke[ipk]))
     t_rest = float(t[rest[0]]) if len(rest) else None
-    run = mpigran.open_run(run_dir)
+    run = open_run(run_dir)
     times = np.array(run.times)
     from .rest import REST_FIELDS, rest_figures, rest_row, rest_series
     heights, runouts, rest_rows = [], [], []

@@ -30,9 +30,9 @@ def zigzag(szz_layers):
 
 
 def analyse(run_dir, job):
-    import mpigran
+    from ..io.reader import open_run
     sc = job["scene"]
-    run = mpigran.open_run(run_dir)
+    run = open_run(run_dir)
     s = run[-1]
     dx, H, W, g = sc["dx"], sc["height"], sc["width"], sc["g"]
     nz = int(round(H / dx))

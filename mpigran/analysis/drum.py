@@ -72,7 +72,7 @@ def first_below(z, f, frac):
 
 
 def analyse(run_dir, job):
-    import mpigran
+    from ..io.reader import open_run
     sc, mat = job["scene"], job["material"]
     dx, R, omega, t_on = sc["dx"], sc["radius"], sc["omega"], sc["settle_time"]
     hist = read_history(run_dir)
@@ -89,7 +89,7 @@ def analyse(run_dir, job):
             break
     out = {"first_avalanche_t_s": float(tv[ipk]) if ipk is not None else None,
            "first_avalanche_peak_speed": float(vv[ipk]) if ipk is not None else None}
-    run = mpigran.open_run(run_dir)
+    run = open_run(run_dir)
     times = np.array(run.times)
     t_steady = (tv[ipk] if ipk is not None else t_on) + 1.0
     steady = [i for i in range(len(run)) if times[i] >= t_steady]

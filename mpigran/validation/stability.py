@@ -84,7 +84,7 @@ def run_all(root, docs, log=print):
 
 
 def _finite(run_dir):
-    import mpigran
-    run = mpigran.open_run(run_dir)
+    from ..io.reader import open_run
+    run = open_run(run_dir)
     s = run[-1]
     return all(np.isfinite(v).all() for k, v in s.items() if v.dtype.kind == "f")

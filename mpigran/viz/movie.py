@@ -24,8 +24,8 @@ def _writer(out, fps):
 def make_movie(run_dir, out=None, field_name="speed", every=1, fps=10, slice_=None, dpi=100):
     """Write the movie; returns {path, frames, format, colorbar_range}. Two passes over the
     snapshots (range and view, then frames) so memory holds one snapshot at a time."""
-    import mpigran
-    run = mpigran.open_run(run_dir)
+    from ..io.reader import open_run
+    run = open_run(run_dir)
     if every < 1:
         raise PlotError(f"--every {every}: must be at least 1")
     frames = Frames(run, field_name, slice_)

@@ -52,12 +52,12 @@ def run_script(run_dir, args, timeout=300):
 
 
 def render(run_dir, out=None, field_name="speed", time=None):
-    import mpigran
+    from ..io.reader import open_run
     name, _ = field(field_name)
     if name not in PV_ARRAYS:
         raise PlotError(f"field {name!r} is computed by mpigran, not ParaView: use --slice for 3-D runs "
                         f"(ParaView colours by {', '.join(PV_ARRAYS)})")
-    run = mpigran.open_run(run_dir)
+    run = open_run(run_dir)
     i = select_index(run, time)
     out = os.path.abspath(out or os.path.join(run_dir, f"{name}_{int(run.steps[i]):08d}_paraview.png"))
     info = run_script(os.path.abspath(run_dir), ["--png", out, "--time", repr(float(run.times[i])),

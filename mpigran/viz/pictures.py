@@ -264,8 +264,8 @@ def render(frames, indices, paths, vrange=None, dpi=110):
 def plot_snapshot(run_dir, out=None, field_name="speed", time=None, step=None, slice_=None,
                   vrange=None, dpi=110):
     """Write one particle picture; returns {path, field, t, step, colorbar_range, value_range}."""
-    import mpigran
-    run = mpigran.open_run(run_dir)
+    from ..io.reader import open_run
+    run = open_run(run_dir)
     frames = Frames(run, field_name, slice_)
     i = select_index(run, time, step)
     if out is None:
@@ -277,8 +277,8 @@ def plot_snapshot(run_dir, out=None, field_name="speed", time=None, step=None, s
 def picture_series(run_dir, indices, out_dir, field_name="speed", name=None):
     """Pictures of several snapshots on one colour scale and one view (the run's end pictures);
     returns the paths. ``name`` fixes the file name of a single picture."""
-    import mpigran
-    run = mpigran.open_run(run_dir)
+    from ..io.reader import open_run
+    run = open_run(run_dir)
     frames = Frames(run, field_name)
     os.makedirs(out_dir, exist_ok=True)
     paths = [os.path.join(out_dir, name or f"{frames.name}_{int(run.steps[i]):08d}.png") for i in indices]
