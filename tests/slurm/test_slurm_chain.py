@@ -23,6 +23,9 @@ The chain's final snapshot must equal the reference's particle by particle (matc
 every float field within 1e-12 of the field's largest magnitude (a restart at the same rank
 count is bit-identical; measured: 0).
 
+A second test lets Slurm's own time-limit warning stop a run (--time=1 with USR1@59): checkpoint,
+exit 0, resubmission with the same limit and signal. About 30 s + 35 s on 2 cores.
+
 Skipped, with the reason, where the cluster cannot be started: not root, the Debian packages
 slurm-wlm / munge missing (scripts/setup installs them when root), or a daemon that does not
 come up (its log is quoted).
@@ -241,12 +244,12 @@ def _read(path):
         return ""
 
 
-def _submit(cluster, work, out_dir, *opts):
-    env = dict(cluster.env, SBATCH_SIGNAL="USR1@45", MPIGRAN_HOME=ROOT, MPIGRAN_PYTHON=PY,
+def _submit(cluster, work, out_dir, time_limit="9:00", signal_spec="USR1@45", t_end=T_END):
+    env = dict(cluster.env, SBATCH_SIGNAL=signal_spec, MPIGRAN_HOME=ROOT, MPIGRAN_PYTHON=PY,
                PYTHONPATH=ROOT + (os.pathsep + os.environ["PYTHONPATH"] if os.environ.get("PYTHONPATH") else ""))
-    r = cluster.run(["sbatch", "--parsable", "--ntasks=2", "--time=9:00", f"--chdir={work}",
-                     f"--output={work}/mpigran-%j.out", *opts, SBATCH, JOB,
-                     "--set", f"output.path={out_dir}", "--set", f"time.t_end={T_END}",
+    r = cluster.run(["sbatch", "--parsable", "--ntasks=2", f"--time={time_limit}", f"--chdir={work}",
+                     f"--output={work}/mpigran-%j.out", SBATCH, JOB,
+                     "--set", f"output.path={out_dir}", "--set", f"time.t_end={t_end}",
                      "--set", "output.plots=false"], env=env, cwd=work)
     return int(r.stdout.strip().split(";")[0])
 
@@ -359,3 +362,28 @@ def test_chain_under_slurm_matches_uninterrupted_run(cluster, tmp_path):
             assert np.array_equal(a, b), k
     print(f"\nslurm chain: reference + 3 links in {time.monotonic() - t_start:.0f} s; final {name_c} "
           f"t = {t_c:g} s; max relative difference {worst:.3g} (tolerance {RTOL:g})")
+
+
+def test_time_limit_warning_stops_the_run(cluster, tmp_path):
+    """Slurm's own warning: --time=1 (min) with SBATCH_SIGNAL=USR1@59 -- slurmctld, which checks
+    limits every 30 s, sends SIGUSR1 to the ranks at its first check (0-30 s after the start). The
+    run (5 s of collapse, far more than the minute) stops with a checkpoint, exit 0, and resubmits
+    itself with the same limit and signal; the follow-up is cancelled here."""
+    work, out = str(tmp_path), f"{tmp_path}/run"
+    t0 = time.monotonic()
+    job = _submit(cluster, work, out, time_limit="1", signal_spec="USR1@59", t_end=5.0)
+    state, text = _finished(cluster, job, work, timeout=150)
+    try:
+        assert state == "COMPLETED", f"{state}:\n{text[-3000:]}"
+        step = _stopped_at(text)
+        assert re.search(r"resubmitting: sbatch .*--ntasks=2 .*--time=1:00 --signal=USR1@59", text), text[-3000:]
+        with open(f"{out}/checkpoints/latest") as fh:
+            assert fh.read().strip() == f"ckpt_{step:08d}.h5"
+        assert time.monotonic() - t0 < 60 + 30, "stopped only by the end of the time limit"
+    finally:
+        m = re.search(r"Submitted batch job (\d+)", text)
+        if m:
+            cluster.run(["scancel", m.group(1)], check=False)
+            _wait("the follow-up job to leave the queue",
+                  lambda: cluster.job(m.group(1)).get("JobState") not in ("PENDING", "RUNNING", "COMPLETING", "CONFIGURING"), 60)
+    print(f"\ntime-limit warning: stopped at step {step} after {time.monotonic() - t0:.0f} s")
