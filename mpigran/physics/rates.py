@@ -168,9 +168,6 @@ class RateEvaluator:
         add_gravity(dv, self.gravity, kind)     # walls / imposed particles do not accelerate
         tm.add("rates", t0)
 
-    def place_walls(self, p, t):
-        self.walls.place(p, t)
-
     def regularise(self, p):
         """First-order MLS filter of sigma_h (docs/method/stabilisers.md §2); returns the skipped count."""
         from .regularisation import mls_filter
