@@ -2,7 +2,7 @@
 # Slurm template for mpigran (module-free Open MPI launch), with a restart chain.
 #
 #   sbatch [--nodes=N] [--ntasks=N] [--time=T] scripts/slurm/mpigran.sbatch JOB.toml [--set k=v ...]
-#   SBATCH_SIGNAL=USR1@300 sbatch ... JOB.toml      # another warning lead (see "Signal" below)
+#   SBATCH_SIGNAL=USR1@300 sbatch ... JOB.toml      # another warning lead, kept by the chain (below)
 #
 # Launch: srun --mpi=$SLURM_MPI_TYPE when set, else --mpi=pmix when this srun lists it
 # (srun --mpi=list). Debian's / Ubuntu's Open MPI starts only under PMIx: with Slurm's
@@ -14,8 +14,8 @@
 # just this batch shell; Slurm checks every 30 s, so it may come up to ~30 s early).
 # mpigran then checkpoints at the next step boundary and exits 0 with "stopped by
 # signal" (a signal during its start-up too); this script resubmits itself from the
-# latest checkpoint until the run completes. The next job gets this job's size
-# (--nodes, --ntasks, --cpus-per-task, memory), --time, partition, account, QOS and
+# latest checkpoint until the run completes. The next job gets this job's size (--nodes,
+# --ntasks, --ntasks-per-node, --cpus-per-task, memory), --time, partition, account, QOS and
 # name as Slurm reports them, and the signal: Slurm does not tell a job its --signal,
 # so the chain uses $SBATCH_SIGNAL (sbatch reads it and exports it into the job, so
 # every job of the chain has it) or else this header's value.
@@ -63,6 +63,7 @@ NEXT=()
 if [ -n "${SLURM_JOB_ID:-}" ]; then
   [ -n "${SLURM_JOB_NUM_NODES:-}" ] && NEXT+=(--nodes="$SLURM_JOB_NUM_NODES")
   [ -n "${SLURM_NTASKS:-}" ] && NEXT+=(--ntasks="$SLURM_NTASKS")
+  [ -n "${SLURM_NTASKS_PER_NODE:-}" ] && NEXT+=(--ntasks-per-node="$SLURM_NTASKS_PER_NODE")
   [ -n "${SLURM_CPUS_PER_TASK:-}" ] && NEXT+=(--cpus-per-task="$SLURM_CPUS_PER_TASK")
   [ -n "${SLURM_MEM_PER_NODE:-}" ] && NEXT+=(--mem="$SLURM_MEM_PER_NODE")
   [ -n "${SLURM_MEM_PER_CPU:-}" ] && NEXT+=(--mem-per-cpu="$SLURM_MEM_PER_CPU")
