@@ -24,7 +24,6 @@ from .version import __version__
 from .guards import check_state, report_limiting_particle
 from .integrators import STAGE_SHIFT, evolved_fields, get_scheme
 from .outputs import OutputFields, RunState
-from .parallel.decomposition import RCB, rebalance
 from .physics.constitutive import make_material
 from .physics.rates import RateEvaluator, pair_skin
 from .schedule import SignalFlag, filter_due, landing_step, steps_remain
@@ -37,6 +36,7 @@ class Simulation:
     """Holds the pieces of one run; ``run()`` is the loop."""
 
     def __init__(self, job, ctx, log):
+        from .parallel.decomposition import RCB
         from .parallel.exchange import Halo
         from .parallel.reductions import Reducer
 
@@ -146,8 +146,8 @@ class Simulation:
         self.halo.migrate(self.p)
         t0 = self.evaluate.timers.add("halo", t0)
         par = self.job["parallel"]
-        if rebalance(self.ctx, self.decomp, self.halo, self.p, self.step,
-                     par["rebalance_check_interval"], par["rebalance_threshold"]):
+        if self.decomp.rebalance(self.ctx, self.halo, self.p, self.step,
+                                 par["rebalance_check_interval"], par["rebalance_threshold"]):
             self.n_rebalances += 1
             self.evaluate.timers.add("rebalance", t0)
         if self.scene.material == "granular" and self.scene.momentum and filter_due(

@@ -182,6 +182,17 @@ class RCB:
         mean = loads.mean()
         return float(loads.max() / mean - 1.0) if mean > 0 else 0.0
 
+    def rebalance(self, ctx, halo, p, step, every, threshold):
+        """Every ``every`` steps: new boxes if the owned-count imbalance (max/mean - 1)
+        exceeds ``threshold`` (deterministic by step), then migrate; True if it rebalanced."""
+        if ctx.size == 1 or every <= 0 or step % every:
+            return False
+        if self.imbalance(ctx, p.n_owned) <= threshold:
+            return False
+        self.compute(ctx, p.owned("x"), p.owned("id"))
+        halo.migrate(p)
+        return True
+
     def to_dict(self):
         return {"kind": "RCB", "size": self.size, "domain": self.domain.to_dict(),
                 "boxes": self.boxes.tolist()}
@@ -191,15 +202,3 @@ class RCB:
         obj = cls(Domain.from_dict(d["domain"]), int(d["size"]))
         obj.boxes = np.array(d["boxes"], dtype=np.float64).reshape(obj.size, 2, -1)
         return obj
-
-
-def rebalance(ctx, decomp, halo, p, step, every, threshold):
-    """Every ``every`` steps: new boxes if the owned-count imbalance (max/mean - 1) exceeds
-    ``threshold`` (deterministic by step), then migrate; True if it rebalanced."""
-    if ctx.size == 1 or every <= 0 or step % every:
-        return False
-    if decomp.imbalance(ctx, p.n_owned) <= threshold:
-        return False
-    decomp.compute(ctx, p.owned("x"), p.owned("id"))
-    halo.migrate(p)
-    return True
