@@ -71,6 +71,32 @@ def first_below(z, f, frac):
     return float(z[idx[0]]) if len(idx) else float("nan")
 
 
+def solid_zone_compaction(run, times, omega, R, t_on):
+    """Median void ratio of the solid-body zone at the end against the same particles when settled.
+
+    Solid-body zone: granular particles whose speed in the rotating frame is
+    below 10 % of omega R in the last snapshot (they turn with the drum);
+    "settled": the snapshot closest to the start of rotation t_on. A resting
+    body must not compact (issue 14: within 0.01).
+    """
+    last = run[len(run) - 1]
+    i0 = int(np.argmin(np.abs(times - t_on)))
+    first = run.read(i0, fields=["id", "e", "kind"])
+    g = last["kind"] == 0
+    x, v = last["x"][g], last["v"][g]
+    sp = np.sqrt(((v - omega * np.stack([-x[:, 1], x[:, 0]], axis=1)) ** 2).sum(axis=1))
+    solid = sp < 0.1 * omega * R
+    ids = last["id"][g][solid]
+    e_end = last["e"][g][solid]
+    order = np.argsort(first["id"])
+    e_set = first["e"][order][np.searchsorted(first["id"][order], ids)]
+    if not len(ids):
+        return {"solid_zone_particles": 0}
+    return {"solid_zone_particles": int(len(ids)), "solid_zone_median_e_settled": float(np.median(e_set)),
+            "solid_zone_median_e_end": float(np.median(e_end)),
+            "solid_zone_median_e_change": float(np.median(e_end) - np.median(e_set))}
+
+
 def analyse(run_dir, job):
     from ..io.reader import open_run
     sc, mat = job["scene"], job["material"]
@@ -91,6 +117,7 @@ def analyse(run_dir, job):
            "first_avalanche_peak_speed": float(vv[ipk]) if ipk is not None else None}
     run = open_run(run_dir)
     times = np.array(run.times)
+    out.update(solid_zone_compaction(run, times, omega, R, t_on))
     t_steady = (tv[ipk] if ipk is not None else t_on) + 1.0
     steady = [i for i in range(len(run)) if times[i] >= t_steady]
     out["steady_from_s"] = float(t_steady)
