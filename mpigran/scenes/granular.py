@@ -14,16 +14,11 @@ NEEDS = ("kind", "m", "x", "v", "rho", "e", "sigma", "sigma_h")
 
 
 def prologue(sc):
-    """(dim, dx, h, wall_layers) of a 2-D wall scene, with the checks every such scene needs."""
+    """(dim, dx, h, wall_layers) of a 2-D wall scene (walls >= 2h thick: jobfile/validate.py)."""
     dim, dx = sc["dim"], sc["dx"]
     if dim != 2:
         raise NotImplementedError(f"[scene] key 'dim': kind '{sc['kind']}' is implemented in 2-D only")
-    h = sc["h_over_dx"] * dx
-    nw = sc["wall_layers"]
-    if nw * dx < 2.0 * h:
-        raise ValueError(f"[scene] key 'wall_layers' = {nw}: walls ({nw * dx:g} m) must be at least "
-                         f"2h = {2 * h:g} m thick")
-    return dim, dx, h, nw
+    return dim, dx, sc["h_over_dx"] * dx, sc["wall_layers"]
 
 
 def bulk_density(mat):
