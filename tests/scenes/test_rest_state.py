@@ -25,20 +25,17 @@ def test_column_does_not_compact(tmp_path):
     assert m["median_speed_end_m_s"] <= 5e-5
 
 
-FIX = ["--set", "material.intergranular_strain=true", "--set", "material.igs_m_R=1",
-       "--set", "material.igs_m_T=1", "--set", "numerics.alpha_non_affine=0.5",
-       "--set", "numerics.regularise_interval=0"]
-
-
 def test_collapse_deposit_does_not_compact(tmp_path):
-    """Quick grid (10 mm) to 1.5 s: from 0.6 s on the median void ratio changes by <= 0.002 and
-    no particle reaches the e_min cap (measured without the fix: -0.0815 and 1 803 capped
-    particle-stages; with it: -0.0003 and 0). Median speed at 1.5 s <= 2e-4 m/s (measured
-    9.3e-5; 4.2e-3 without the fix), twice the coarse-grid target for the coarser toe."""
+    """The committed quick collapse (10 mm) to 1.5 s: from 0.6 s on the median void ratio changes
+    by <= 0.002 and no particle reaches the e_min cap (measured with the job before the rest-state
+    keys: -0.0815 and 1 803 capped particle-stages; with them: -0.0003 and 0). Median speed at
+    1.5 s <= 2e-4 m/s (measured 9.3e-5; before 4.2e-3), twice the coarse-grid target for the
+    coarser toe. The run-out still grows by 5.2 mm (docs/rest_state.md §3: a basal row coasting
+    at the limit state), which is why it is not asserted here."""
     out = tmp_path / "cq"
     mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_quick.toml"), "--quiet",
-               "--set", "time.t_end=1.5", "--set", f"output.path={out}", "--set", "output.plots=false",
-               *FIX], timeout=1800)
+               "--set", "time.t_end=1.5", "--set", f"output.path={out}", "--set", "output.plots=false"],
+           timeout=1800)
     with open(out / "summary.json") as fh:
         s = json.load(fh)
     m = s["measured"]
@@ -48,15 +45,20 @@ def test_collapse_deposit_does_not_compact(tmp_path):
     assert m["median_speed_end_m_s"] <= 2e-4
 
 
-def test_drum_solid_body_does_not_reach_e_min(tmp_path):
-    """Coarse drum (dx = 8 mm, omega = 1, 2 s): no particle-stage at the e_min cap with the fix
-    (measured 0; without it 12 822 on the same grid, the solid-body zone compacting)."""
+def test_drum_solid_body_does_not_compact(tmp_path):
+    """The committed drum (omega = 1) on a coarse grid (dx = 8 mm, 2 s): no particle-stage at the
+    e_min cap, and the zone turning with the drum keeps the void ratio it settled with within
+    0.01 (measured with the job before the rest-state keys and the ramp: 12 822 capped
+    particle-stages, solid zone 0.8927 -> 0.7015; with them: 0 and 0.8966 -> 0.8945)."""
     out = tmp_path / "drum"
     mpirun(2, ["run", os.path.join(ROOT, "jobs", "drum_w1.toml"), "--quiet", "--set", "scene.dx=0.008",
-               "--set", "time.t_end=2", "--set", f"output.path={out}", "--set", "output.plots=false",
-               *FIX[:-2]], timeout=1800)
+               "--set", "time.t_end=2", "--set", f"output.path={out}", "--set", "output.plots=false"],
+           timeout=1800)
     with open(out / "summary.json") as fh:
         s = json.load(fh)
-    print("drum guards:", s["guard_counts"])
+    m = s["measured"]
+    print("drum guards:", s["guard_counts"], {k: v for k, v in m.items() if "solid" in k})
     assert s["guard_counts"]["cap_e_min"] == 0
-    assert s["measured"]["first_avalanche_t_s"] is not None
+    assert m["first_avalanche_t_s"] is not None
+    assert m["solid_zone_particles"] > 100
+    assert abs(m["solid_zone_median_e_change"]) <= 0.01
