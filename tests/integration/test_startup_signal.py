@@ -27,7 +27,11 @@ def test_signal_in_startup_checkpoints_and_exits_zero(tmp_path, sig):
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     try:
-        pids = wait_catching_before_mpi(marker, 2, sig, 60, alive=lambda: proc.poll() is None)
+        try:
+            pids = wait_catching_before_mpi(marker, 2, sig, 60, alive=lambda: proc.poll() is None)
+        except AssertionError as exc:       # say what the run printed (it may have ended early)
+            so = proc.communicate(timeout=120)[0] if proc.poll() is not None else "(still running)"
+            raise AssertionError(f"{exc}; exit {proc.returncode}; output:\n{so}") from None
         for p in pids:
             os.kill(p, sig)
         so, _ = proc.communicate(timeout=120)
