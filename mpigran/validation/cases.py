@@ -96,27 +96,19 @@ def element_cases(quick):
 
 
 def collapse_cases(quick):
+    """dx series of the committed job as it is (chi 0.5, the rest-state keys, no MLS filter);
+    chi series at dx 0.01 (the paper's 0.05 among them) and at the job's dx 0.004. Without the
+    filter, chi changes the time step alone (with it, the filter's period in time moved too:
+    the earlier study pinned chi x interval, docs/numerics.md)."""
     dxs = (0.01, 0.005, 0.004) if quick else (0.01, 0.005, 0.004, 0.002)
     t_end = 0.6 if quick else 1.0
-    # the dx series at chi = 1 with the filter every 100 steps (the job's defaults when it ran;
-    # the jobs now use chi = 0.5 / 200 steps, the chi series' finding at 4 mm)
-    pin = ["numerics.chi=1.0", "numerics.regularise_interval=100"]
-    out = [_c(f"dx{dx:g}", "jobs/collapse_coarse.toml", [f"scene.dx={dx!r}", f"time.t_end={t_end}",
-                                                          "output.interval=0.05"] + pin, "dx", dx) for dx in dxs]
-    if quick:
-        out.append(_c("dx0.01_chi0.5", "jobs/collapse_coarse.toml",
-                      ["scene.dx=0.01", f"time.t_end={t_end}", "numerics.chi=0.5", "numerics.regularise_interval=100"],
-                      "chi", 0.5))
-        return out
-    # chi at the job's MLS filter period (chi x interval = 1 x 100): the time step alone varies
-    # (at a fixed step interval a small chi over-filters: the incline's finding, docs/numerics.md)
-    # at dx 0.01, and at the job's dx 0.004 without the paper's chi (at 0.01, chi 0.25 gave
-    # chi 0.05's run-out to 3e-5; 0.05 at 4 mm would cost 14 min)
-    for dx, pairs in ((0.01, ((0.05, 2000), (0.25, 400), (0.5, 200))), (0.004, ((0.25, 400), (0.5, 200)))):
-        for chi, reg in pairs:
-            out.append(_c(f"dx{dx:g}_chi{chi}_reg{reg}", "jobs/collapse_coarse.toml",
-                          [f"scene.dx={dx!r}", f"time.t_end={t_end}", "output.interval=0.05", f"numerics.chi={chi}",
-                           f"numerics.regularise_interval={reg}"], "chi", chi))
+    base = [f"time.t_end={t_end}", "output.interval=0.05"]
+    out = [_c(f"dx{dx:g}", "jobs/collapse_coarse.toml", [f"scene.dx={dx!r}"] + base, "dx", dx) for dx in dxs]
+    pairs = ((0.01, (1.0,)),) if quick else ((0.01, (0.05, 0.25, 1.0)), (0.004, (0.25, 1.0)))
+    for dx, chis in pairs:
+        for chi in chis:
+            out.append(_c(f"dx{dx:g}_chi{chi}", "jobs/collapse_coarse.toml",
+                          [f"scene.dx={dx!r}"] + base + [f"numerics.chi={chi}"], "chi", chi))
     return out
 
 
@@ -129,12 +121,12 @@ def drum_cases(quick):
               [f"scene.dx={dx!r}", f"time.t_end={t_end}", "output.interval=0.1"], "dx", dx)
            for dx in dxs for w in oms]
     if not quick:
-        # chi at the job's filter period (chi x interval = 100), omega = 1, coarsest dx, 3 s
-        # (first avalanche ~1.1 s, steady from ~2.1 s)
-        for chi, reg in ((1.0, 100), (0.5, 200), (0.25, 400), (0.05, 2000)):
-            out.append(_c(f"w1_dx0.012_t3_chi{chi}_reg{reg}", "jobs/drum_w1.toml",
-                          ["scene.dx=0.012", "time.t_end=3.0", "output.interval=0.1", f"numerics.chi={chi}",
-                           f"numerics.regularise_interval={reg}"], "chi", chi))
+        # chi alone (the job has no MLS filter), omega = 1, coarsest dx, 3 s
+        # (first avalanche ~1.3 s with the 0.5 s ramp, steady from ~2.3 s)
+        for chi in (1.0, 0.5, 0.25, 0.05):
+            out.append(_c(f"w1_dx0.012_t3_chi{chi}", "jobs/drum_w1.toml",
+                          ["scene.dx=0.012", "time.t_end=3.0", "output.interval=0.1", f"numerics.chi={chi}"],
+                          "chi", chi))
     return out
 
 

@@ -77,10 +77,11 @@ SETUP_TEXT = {
                "j = 10 1/s, to t = 0.5 s), i.e. the reference rows of docs/constitutive.md (Validation).",
     "collapse": "Collapse of a granular column (paper 5.2, docs/method/scenes.md §4): a 0.2 m x 0.1 m pile against the left "
                 "wall on a rough floor, collapse set (e0 = 0.870), settled for 0.1 s under a retaining wall "
-                "that is then removed, run to 1 s (`jobs/collapse_coarse.toml`). Run-out: the toe's outer edge; "
-                "height: the pile's top within 2 dx of the left wall.",
+                "that is then removed, run to 1 s (`jobs/collapse_coarse.toml` as committed: chi = 0.5, the "
+                "rest-state keys of docs/rest_state.md, no MLS filter; the chi cases change chi alone). "
+                "Run-out: the toe's outer edge; height: the pile's top within 2 dx of the left wall.",
     "drum": "Rotating drum (paper 5.3, docs/method/scenes.md §5): R = 0.144 m, half filled, Table 4 sand, settled for 0.1 s "
-            "then rotated at omega = 0.5, 1, 2 rad/s for 6 s (`jobs/drum_w*.toml`). Depth and inclination "
+            "then rotated at omega = 0.5, 1, 2 rad/s (ramped over 0.5 s) for 6 s (`jobs/drum_w*.toml`). Depth and inclination "
             "are means over the snapshots from 1 s after the first avalanche (the steady avalanching regime).",
 }
 
