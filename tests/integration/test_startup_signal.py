@@ -24,8 +24,11 @@ def test_signal_in_startup_checkpoints_and_exits_zero(tmp_path, sig):
     marker = f"output.path={out}"
     cmd = mpirun_command(2) + [PY, "-m", "mpigran", "run", "jobs/collapse_quick.toml", "--set", marker,
                                "--set", "output.plots=false"]
+    # env: the Python-level copy, not the C-level environ: once any test module has imported
+    # mpi4py (MPI_Init in this process, at collection of the whole suite), the C environ holds
+    # this process's OMPI/PMIx variables and a child mpirun given them exits 1 at once, silently
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+                            start_new_session=True, env=dict(os.environ))
     try:
         try:
             pids = wait_catching_before_mpi(marker, 2, sig, 60, alive=lambda: proc.poll() is None)
