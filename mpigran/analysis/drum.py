@@ -39,13 +39,17 @@ def surface_line(x, z, dx, R):
     return a, c, xs, zs
 
 
+def rotating_frame_speed(x, v, omega):
+    """|v - omega x r| of positions x [n, 2] (x, z) about the drum centre, velocities v [n, 2]."""
+    return np.sqrt(((v - omega * np.stack([-x[:, 1], x[:, 0]], axis=1)) ** 2).sum(axis=1))
+
+
 def depth_profile(snap, omega, k_v, dx, a, c):
     """Rotating-frame speed and eta vs depth along the surface normal through the centre."""
     g = snap["kind"] == 0
     x = snap["x"][g]
     v = snap["v"][g]
-    vrel = v - omega * np.stack([-x[:, 1], x[:, 0]], axis=1)        # omega x r in (x, z)
-    sp = np.sqrt((vrel ** 2).sum(axis=1))
+    sp = rotating_frame_speed(x, v, omega)
     eta = equivalent_viscosity(snap["L"][g], k_v) if "L" in snap else np.zeros(len(sp))
     nrm = np.array([-a, 1.0]) / math.hypot(a, 1.0)                  # upward surface normal
     tang = np.array([nrm[1], -nrm[0]])
@@ -83,15 +87,13 @@ def solid_zone_compaction(run, times, omega, R, t_on):
     i0 = int(np.argmin(np.abs(times - t_on)))
     first = run.read(i0, fields=["id", "e", "kind"])
     g = last["kind"] == 0
-    x, v = last["x"][g], last["v"][g]
-    sp = np.sqrt(((v - omega * np.stack([-x[:, 1], x[:, 0]], axis=1)) ** 2).sum(axis=1))
-    solid = sp < 0.1 * omega * R
+    solid = rotating_frame_speed(last["x"][g], last["v"][g], omega) < 0.1 * omega * R
     ids = last["id"][g][solid]
+    if not len(ids):
+        return {"solid_zone_particles": 0}
     e_end = last["e"][g][solid]
     order = np.argsort(first["id"])
     e_set = first["e"][order][np.searchsorted(first["id"][order], ids)]
-    if not len(ids):
-        return {"solid_zone_particles": 0}
     return {"solid_zone_particles": int(len(ids)), "solid_zone_median_e_settled": float(np.median(e_set)),
             "solid_zone_median_e_end": float(np.median(e_end)),
             "solid_zone_median_e_change": float(np.median(e_end) - np.median(e_set))}
@@ -151,7 +153,7 @@ def analyse(run_dir, job):
     if plt is not None:
         s = run[steady[-1]]
         g = s["kind"] == 0
-        sp_all = np.sqrt(((s["v"][g] - omega * np.stack([-s["x"][g, 1], s["x"][g, 0]], axis=1)) ** 2).sum(1))
+        sp_all = rotating_frame_speed(s["x"][g], s["v"][g], omega)
         fig, ax = plt.subplots(1, 3, figsize=(13, 4))
         ax[0].plot(t, vmax, label="lab frame"); ax[0].plot(t, hist["max_speed_rotating_frame"], label="rotating frame")
         ax[0].set_xlabel("t (s)"); ax[0].set_ylabel("max granular speed (m/s)"); ax[0].legend(fontsize=7)

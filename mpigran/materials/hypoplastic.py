@@ -120,15 +120,21 @@ def needs_cutoff(v6, p_tol):
 
 
 @njit(cache=True, fastmath=False)
+def reset_to_seed(v6, p_seed):
+    """Voigt stress v6 [6] := the seed -p_seed I."""
+    for k in range(3):
+        v6[k] = -p_seed
+    for k in range(3, 6):
+        v6[k] = 0.0
+
+
+@njit(cache=True, fastmath=False)
 def apply_tension_cutoff(sigma_h, p_tol, p_seed):
     """Reset cut-off points of sigma_h [n,6] to the seed -p_seed I; return count."""
     count = 0
     for p in range(sigma_h.shape[0]):
         if needs_cutoff(sigma_h[p], p_tol):
-            for k in range(3):
-                sigma_h[p, k] = -p_seed
-            for k in range(3, 6):
-                sigma_h[p, k] = 0.0
+            reset_to_seed(sigma_h[p], p_seed)
             count += 1
     return count
 
@@ -174,9 +180,6 @@ def apply_rankine_cutoff(sigma_h, p_tol, p_seed, k_a):
         if keep:
             clipped += 1
         else:
-            for k in range(3):
-                v6[k] = -p_seed
-            for k in range(3, 6):
-                v6[k] = 0.0
+            reset_to_seed(v6, p_seed)
             reset += 1
     return clipped, reset
