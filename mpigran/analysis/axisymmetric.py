@@ -83,7 +83,7 @@ def analyse(run_dir, job):
            "runout_sector_spread": float((sectors.max() - sectors.min()) / sectors.mean()),
            "peak_kinetic_energy_J": float(ke[ipk]), "t_peak_ke_s": float(t[ipk]),
            "t_rest_s": t_rest, "t_end_s": float(t[-1])}
-    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows)
+    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows, run)
     if run.root:
         write_csv(os.path.join(run_dir, "runout.csv"), ["t", "runout_radius", "height_at_axis"],
                   zip(times, runouts, heights))

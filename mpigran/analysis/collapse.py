@@ -53,10 +53,12 @@ def release_history(run_dir, hist=None):
     return t, ke, vmax, front, ipk, (float(t[rest[0]]) if len(rest) else None)
 
 
-def creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows):
+def creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows, run):
     """Add the after-rest figures to ``out``: the largest speed after t_rest and at the end,
-    and from REST_FROM on the rest figures and the run-out change (docs/rest_state.md)."""
-    from .rest import rest_figures, rest_series
+    and from REST_FROM on the rest figures, the run-out change and the particles' median
+    displacement (creep, not the elastic ringing a speed also sees; docs/rest_state.md).
+    Collective (``run`` an io.parallel_reader.BlockRun)."""
+    from .rest import displacement_figures, rest_figures, rest_series
     if t_rest is not None:
         late = t > t_rest
         out["creep_max_speed_after_rest"] = float(vmax[late].max()) if late.any() else 0.0
@@ -65,6 +67,7 @@ def creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows):
         out.update(rest_figures(rest_series(rest_rows), REST_FROM))
         i0 = int(np.searchsorted(times, REST_FROM - 1e-9))
         out["runout_change_after_rest_from_m"] = runouts[-1] - runouts[i0]
+        out.update(displacement_figures(run, i0, len(times) - 1))
 
 
 # What the recorder writes at each snapshot (scenes/granular.py) and snapshot_figures gives.
@@ -123,7 +126,7 @@ def analyse(run_dir, job):
            ("peak_kinetic_energy_J_per_m" if sc["dim"] == 2 else "peak_kinetic_energy_J"): float(ke[ipk]),
            "t_peak_ke_s": float(t[ipk]),
            "t_rest_s": t_rest, "t_end_s": float(t[-1])}
-    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows)
+    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows, run)
     tracked = _tracked(run, times, W, H)
     out["dynamic_share_tracked"] = {k: float(np.nanmax(v["share"])) for k, v in tracked.items()}
     if run.root:

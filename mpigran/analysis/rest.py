@@ -4,6 +4,12 @@ Per snapshot of the granular particles: median speed, median and smallest void
 ratio, the number at the e_min cap. ``rest_figures`` condenses them from a time
 ``t_from`` on: the median void ratio's drift per second (least squares), its
 change, the smallest void ratio, and the median speed and cap count at the end.
+
+``displacement_figures`` adds what the speed cannot tell: how far the particles moved
+between two snapshots. A resting deposit rings elastically (the 4 mm collapse: its body's
+mean v_x oscillates with a 0.049 s period and 1.9e-4 m/s amplitude at 1.5 s), so the
+median speed at one instant measures the ringing; the median displacement over a time
+span, divided by the span, measures creep (docs/rest_state.md §3, "Ringing, not creep").
 """
 from __future__ import annotations
 
@@ -80,3 +86,30 @@ def rest_figures(series, t_from):
         out["median_e_change"] = float(em[-1] - em[0])
         out["median_e_drift_per_s"] = float(np.polyfit(t[late], em, 1)[0])
     return out
+
+
+def displacement_figures(run, i_from, i_end):
+    """Median and largest displacement of the granular particles from snapshot i_from to
+    i_end of ``run`` (io.parallel_reader.BlockRun; collective: every rank its id block, the
+    median by exact selection). Rows are matched by id; a particle missing from either
+    snapshot (a sink) is left out. -> {"median_displacement_rate_m_s", "median_displacement_m",
+    "max_displacement_m", "displacement_t_from_s", "displacement_t_end_s"}."""
+    from .reduce import counts, global_max, kth_smallest, median_of, middle_ranks
+    a = run.read_block(i_from, ["kind", "x"])
+    b = run.read_block(i_end, ["kind", "x"])
+    ia, ib = np.asarray(a["id"]), np.asarray(b["id"])
+    common, ja, jb = np.intersect1d(ia, ib, assume_unique=True, return_indices=True)
+    g = np.asarray(a["kind"])[ja] == 0
+    d = np.sqrt(((np.asarray(b["x"])[jb] - np.asarray(a["x"])[ja]) ** 2).sum(axis=1))[g]
+    t0, t1 = float(run.times[i_from]), float(run.times[i_end])
+    (n,) = counts([d], run.reducer)
+    out = {"displacement_t_from_s": t0, "displacement_t_end_s": t1}
+    if n == 0 or t1 <= t0:
+        return {**out, "median_displacement_m": float("nan"), "median_displacement_rate_m_s": float("nan"),
+                "max_displacement_m": float("nan")}
+    lo, hi = middle_ranks(n)
+    d_lo, d_hi = kth_smallest([d, d], [lo, hi], run.reducer)
+    med = median_of(d_lo, d_hi, n)
+    (dmax,) = global_max([d], run.reducer)
+    return {**out, "median_displacement_m": float(med), "median_displacement_rate_m_s": float(med / (t1 - t0)),
+            "max_displacement_m": float(dmax)}

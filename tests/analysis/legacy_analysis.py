@@ -131,7 +131,22 @@ def release_history(run_dir):
     return t, ke, vmax, front, ipk, (float(t[rest[0]]) if len(rest) else None)
 
 
-def creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows):
+def displacement_figures(run, i_from, i_end):
+    """Serial: the granular particles' median / largest displacement between two snapshots, by id."""
+    a, b = run.read(i_from, ["id", "kind", "x"]), run.read(i_end, ["id", "kind", "x"])
+    a, b = {k: np.asarray(v) for k, v in a.items()}, {k: np.asarray(v) for k, v in b.items()}
+    common, ja, jb = np.intersect1d(a["id"], b["id"], return_indices=True)
+    g = a["kind"][ja] == 0
+    d2 = ((b["x"][jb] - a["x"][ja]) ** 2).sum(axis=1)
+    if "x_y" in a:                     # a 3-D run read as its x-z section
+        d2 = d2 + (b["x_y"][jb] - a["x_y"][ja]) ** 2
+    d = np.sqrt(d2)[g]
+    t0, t1 = float(run.times[i_from]), float(run.times[i_end])
+    return {"displacement_t_from_s": t0, "displacement_t_end_s": t1, "median_displacement_m": float(np.median(d)),
+            "median_displacement_rate_m_s": float(np.median(d) / (t1 - t0)), "max_displacement_m": float(d.max())}
+
+
+def creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows, run):
     """Add the after-rest figures to ``out``: the largest speed after t_rest and at the end,
     and from COLLAPSE_REST_FROM on the rest figures and the run-out change (docs/rest_state.md)."""
     if t_rest is not None:
@@ -142,6 +157,7 @@ def creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows):
         out.update(rest_figures(rest_series(rest_rows), COLLAPSE_REST_FROM))
         i0 = int(np.searchsorted(times, COLLAPSE_REST_FROM - 1e-9))
         out["runout_change_after_rest_from_m"] = runouts[-1] - runouts[i0]
+        out.update(displacement_figures(run, i0, len(times) - 1))
 
 
 def collapse_analyse(run_dir, job):
@@ -170,7 +186,7 @@ def collapse_analyse(run_dir, job):
            ("peak_kinetic_energy_J_per_m" if sc["dim"] == 2 else "peak_kinetic_energy_J"): float(ke[ipk]),
            "t_peak_ke_s": float(t[ipk]),
            "t_rest_s": t_rest, "t_end_s": float(t[-1])}
-    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows)
+    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows, run)
     tracked = _tracked(run, times, mat, dx, W, H)
     out["dynamic_share_tracked"] = {k: float(np.nanmax(v["share"])) for k, v in tracked.items()}
     write_csv(os.path.join(run_dir, "runout.csv"), ["t", "runout", "height_at_wall"],
@@ -554,7 +570,7 @@ def axisymmetric_analyse(run_dir, job):
            "runout_sector_spread": float((sectors.max() - sectors.min()) / sectors.mean()),
            "peak_kinetic_energy_J": float(ke[ipk]), "t_peak_ke_s": float(t[ipk]),
            "t_rest_s": t_rest, "t_end_s": float(t[-1])}
-    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows)
+    creep_figures(out, t, vmax, t_rest, times, runouts, rest_rows, run)
     write_csv(os.path.join(run_dir, "runout.csv"), ["t", "runout_radius", "height_at_axis"],
               zip(times, runouts, heights))
     write_csv(os.path.join(run_dir, "final_profile.csv"), ["r", "h"], zip(rs, hs))

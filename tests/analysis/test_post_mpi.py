@@ -21,7 +21,10 @@ def test_two_ranks_give_the_figures_of_one(tmp_path):
     import legacy_analysis as legacy
     from mpigran.launch import mpirun_command
     run = tmp_path / "run"
-    mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_quick.toml"), "--set", f"output.path={run}"])
+    # to 0.65 s: past the rest figures' REST_FROM = 0.6 s, so the rest medians and the particles'
+    # displacement (each rank matching its id block of two snapshots) are compared too
+    mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_quick.toml"), "--set", f"output.path={run}",
+               "--set", "time.t_end=0.65"])
     two, st = measured(run), summary(run)["postprocess"]
     assert st["ranks"] == 2 and st["snapshot_rows_from_history"] >= 6, st
     one, _ = postprocess(str(run))
