@@ -63,6 +63,8 @@ FIELDS = {
     "n_wall":  (_vec, np.float64, "unit wall normal into the granular side at t = 0 (frictional walls, docs/walls.md §3)"),
     "nfallback": (lambda d: (), np.int8, "1 where renormalisation fell back"),
     "sigma_v": (lambda d: (6,), np.float64, "Pa, collisional stress (diagnostic output)"),
+    "grad_sigma_h": (lambda d: (6, d), np.float64, "Pa/m, renormalised gradient of sigma_h [particle, voigt, dim] (physics/stress_diffusion.py)"),
+    "sdiff_ok": (lambda d: (), np.int8, "1 where grad_sigma_h exists (stress diffusion)"),
 }
 
 

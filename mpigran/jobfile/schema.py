@@ -296,6 +296,10 @@ SECTIONS = {
         "non_affine_walls": Key("bool", True,
                                 help="the non-affine Pi_ij also on wall-granular pairs; false: granular pairs "
                                      "only (docs/rest_state.md §3 measures both)"),
+        "delta_stress": Key("float", 0.0, "", "[0, 1]",
+                            help="delta of a diffusion of sigma_h, delta h c times an SPH Laplacian that is "
+                                 "zero for a linear field (physics/stress_diffusion.py, docs/rest_state.md §3); "
+                                 "0 = off"),
         "renormalise": Key("bool", True, help="corrected kernel gradient (method/kernel_and_operators.md §3)"),
         "renorm_det_min": Key("float", 0.1, "", "[0, inf)", help="fallback where det A_i < this"),
         "renorm_cond_max": Key("float", 1e3, "", "[1, inf)", help="fallback where cond A_i > this"),

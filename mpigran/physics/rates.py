@@ -82,6 +82,10 @@ class RateEvaluator:
         # the scene's wall bodies (a scene without walls gets hooks that do nothing)
         self.walls = wall_set(scene.walls, scene.dim, scene.h, self.gravity, halo, self.timers,
                               numerics["wall_repulsion"], numerics)
+        self.diffusion = None         # numerics.delta_stress: diffusion of sigma_h (physics/stress_diffusion.py)
+        if "grad_sigma_h" in scene.fields:
+            from .stress_diffusion import StressDiffusion
+            self.diffusion = StressDiffusion(scene.dim, scene.h, numerics["delta_stress"], numerics["c"])
 
     def _scratch(self, n):
         if n != self._scratch_n:
@@ -150,6 +154,11 @@ class RateEvaluator:
         t0 = tm.add("rates", t0)
 
         self.material.update(p)
+        if self.diffusion is not None:            # numerics.delta_stress > 0 (physics/stress_diffusion.py)
+            self.halo.refresh(p, ["sigma_h"])
+            self.diffusion.gradient(pi, pj, p)
+            self.halo.refresh(p, self.diffusion.fields())
+            self.diffusion.add_rate(pi, pj, p)
         kind = p.owned("kind")
         self.walls.freeze_rates(p)
         t0 = tm.add("constitutive", t0)

@@ -1,0 +1,193 @@
+"""Diffusion of the frictional stress, exact for linear fields (numerics.delta_stress; docs/rest_state.md §3).
+
+A deposit left by a flow keeps a particle-scale pattern of stress: in the 4 mm collapse at
+rest, sigma_zz alternates between rows (-644, -38, -224, -7 ... Pa against an overburden of
+-181 ... -12 Pa). The MLS filter removes it but moves a resting body off equilibrium at every
+pass (docs/rest_state.md §1). This is the delta-SPH diffusion term of Molteni & Colagrossi
+(2009) and Antuono et al. (2010), written for density there and applied here to each Voigt
+component s of sigma_h:
+
+    ds_i/dt += delta h c  sum_j V_j psi_ij . grad_i W_ij,
+    psi_ij = 2 (s_j - s_i) (x_j - x_i) / |x_j - x_i|^2 - (grad s_i + grad s_j),
+
+with grad s the first-order consistent (renormalised) gradient. For a field that is linear in
+space, each pair's psi_ij . grad_i W_ij is zero, whatever the neighbourhood. A geostatic body,
+a layer's stress on an incline, or the linear part of any smooth field therefore gets no rate,
+also at a free surface or next to a wall. Only the curvature and the noise diffuse: a 2 dx
+pattern decays at a rate of order delta c / h.
+
+Pairs are granular-granular only, both for the gradient and for the diffusion. The walls'
+dummy stress is an extrapolation of the material's, not material, so no flux crosses a wall.
+The gradient is renormalised with the granular neighbours' own matrix A_g (exactness needs
+the same pairs as the sum). A particle whose A_g is near singular gets no gradient and takes
+part in no pair. This happens to a particle with too few granular neighbours, e.g. a spray
+particle. The rows of Voigt components that a 2-D run does not use (yz, xy) stay zero.
+
+Arrays: x [row, dim], m, rho, kind [row], s = sigma_h [row, 6]; grad [row, 6, dim]; ok [row]
+int8; ds [n_owned, 6] (the rate, added to).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..kernels import grad_factor, kernel_constants
+from ..particles import GRANULAR
+
+DET_MIN = 0.1      # |det A_g| below this (A_g ~ I for a full support): no gradient, no diffusion
+
+
+@njit(cache=True, fastmath=False)
+def _gradient(pi, pj, x, m, rho, kind, s, n_owned, inv_h, fac, Ag, grad, ok):
+    """grad [n_owned, 6, dim] = A_g^-T sum_j V_j (s_j - s_i) grad_i W_ij over granular pairs; ok."""
+    dim = x.shape[1]
+    nc = s.shape[1]
+    Ag[:n_owned] = 0.0
+    grad[:n_owned] = 0.0
+    g = np.empty(3)
+    d = np.empty(3)
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        if kind[i] != GRANULAR or kind[j] != GRANULAR:
+            continue
+        r2 = 0.0
+        for a in range(dim):
+            d[a] = x[j, a] - x[i, a]           # x_j - x_i
+            r2 += d[a] * d[a]
+        f = grad_factor(r2, inv_h, fac)
+        for a in range(dim):
+            g[a] = -f * d[a]                   # grad_i W_ij = f (x_i - x_j)
+        vj = m[j] / rho[j]
+        jo = j < n_owned
+        vi = m[i] / rho[i]
+        for a in range(dim):
+            for b in range(dim):
+                # both factors flip sign for the j side: A_g keeps its sign
+                Ag[i, a, b] += vj * d[a] * g[b]
+                if jo:
+                    Ag[j, a, b] += vi * d[a] * g[b]
+        for c in range(nc):
+            ds = s[j, c] - s[i, c]
+            if ds == 0.0:
+                continue
+            for b in range(dim):
+                grad[i, c, b] += vj * ds * g[b]
+                if jo:
+                    grad[j, c, b] += vi * ds * g[b]   # (s_i - s_j)(grad_j W_ji) = same product
+    for i in range(n_owned):
+        ok[i] = 0
+        if kind[i] != GRANULAR:
+            continue
+        # solve A_g^T y = rhs per component (rhs_b = sum_a y_a A_ab for y = grad s)
+        if dim == 2:
+            a00 = Ag[i, 0, 0]; a01 = Ag[i, 0, 1]; a10 = Ag[i, 1, 0]; a11 = Ag[i, 1, 1]
+            det = a00 * a11 - a01 * a10
+            if abs(det) < DET_MIN:
+                for c in range(nc):
+                    for b in range(dim):
+                        grad[i, c, b] = 0.0
+                continue
+            ok[i] = 1
+            for c in range(nc):
+                r0 = grad[i, c, 0]
+                r1 = grad[i, c, 1]
+                # [a00 a10; a01 a11] y = r  (A^T)
+                grad[i, c, 0] = (a11 * r0 - a10 * r1) / det
+                grad[i, c, 1] = (-a01 * r0 + a00 * r1) / det
+        else:
+            # inverse of A^T by cofactors
+            A = Ag[i]
+            c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+            c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+            c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+            det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+            if abs(det) < DET_MIN:
+                for c in range(nc):
+                    for b in range(dim):
+                        grad[i, c, b] = 0.0
+                continue
+            ok[i] = 1
+            inv = np.empty((3, 3))             # inv = A^-1
+            inv[0, 0] = c00 / det
+            inv[1, 0] = c01 / det
+            inv[2, 0] = c02 / det
+            inv[0, 1] = (A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]) / det
+            inv[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
+            inv[2, 1] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
+            inv[0, 2] = (A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]) / det
+            inv[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
+            inv[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
+            for c in range(nc):
+                r0 = grad[i, c, 0]
+                r1 = grad[i, c, 1]
+                r2_ = grad[i, c, 2]
+                for a in range(3):
+                    # y = A^-T r: y_a = sum_b inv[b, a] r_b
+                    grad[i, c, a] = inv[0, a] * r0 + inv[1, a] * r1 + inv[2, a] * r2_
+
+
+@njit(cache=True, fastmath=False)
+def _diffuse(pi, pj, x, m, rho, kind, s, grad, ok, n_owned, coef, inv_h, fac, ds_out):
+    """ds_out [n_owned, 6] += coef sum_j V_j psi_ij . grad_i W_ij (module doc); pairs of two ok rows."""
+    dim = x.shape[1]
+    nc = s.shape[1]
+    d = np.empty(3)
+    g = np.empty(3)
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        if kind[i] != GRANULAR or kind[j] != GRANULAR or ok[i] == 0 or ok[j] == 0:
+            continue
+        r2 = 0.0
+        for a in range(dim):
+            d[a] = x[j, a] - x[i, a]
+            r2 += d[a] * d[a]
+        if r2 == 0.0:
+            continue
+        f = grad_factor(r2, inv_h, fac)
+        if f == 0.0:
+            continue
+        for a in range(dim):
+            g[a] = -f * d[a]
+        dg = 0.0                                # (x_j - x_i) . grad_i W_ij
+        for a in range(dim):
+            dg += d[a] * g[a]
+        jo = j < n_owned
+        cj = coef * m[j] / rho[j]
+        ci = coef * m[i] / rho[i]
+        for c in range(nc):
+            q = 2.0 * (s[j, c] - s[i, c]) * dg / r2
+            for a in range(dim):
+                q -= (grad[i, c, a] + grad[j, c, a]) * g[a]
+            ds_out[i, c] += cj * q
+            if jo:
+                ds_out[j, c] -= ci * q          # psi_ji = psi_ij, grad_j W_ji = -grad_i W_ij
+
+
+class StressDiffusion:
+    """The two pair passes and their scratch, per rank (physics/rates.py calls ``add_rate``)."""
+
+    def __init__(self, dim, h, delta, c):
+        self.dim = dim
+        self.h = float(h)
+        self.coef = float(delta) * float(h) * float(c)     # delta h c, m^2/s
+        self.inv_h, self.fac = kernel_constants(float(h), dim)
+        self._Ag = np.zeros((0, dim, dim))
+
+    def fields(self):
+        return ["grad_sigma_h", "sdiff_ok"]
+
+    def gradient(self, pi, pj, p):
+        n = p.n_owned
+        if self._Ag.shape[0] < n:
+            self._Ag = np.zeros((n + n // 4 + 16, self.dim, self.dim))
+        _gradient(pi, pj, p.x, p.m, p.rho, p.kind, p.sigma_h, n, self.inv_h, self.fac, self._Ag,
+                  p.grad_sigma_h, p.sdiff_ok)
+
+    def add_rate(self, pi, pj, p):
+        """dsigma_h of the owned rows += the diffusion (ghost grad_sigma_h, sdiff_ok refreshed)."""
+        _diffuse(pi, pj, p.x, p.m, p.rho, p.kind, p.sigma_h, p.grad_sigma_h, p.sdiff_ok, p.n_owned,
+                 self.coef, self.inv_h, self.fac, p.owned("dsigma_h"))
