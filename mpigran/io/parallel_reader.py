@@ -262,9 +262,12 @@ def _lower_bound(ds, value, n):
 
 
 def read_history_csv(run_dir):
-    """history.csv of a run folder as {column: [row] float array} ({} without rows); an empty
-    cell (a column the row's writer did not have) reads as NaN."""
+    """history.csv of a run folder as {column: [row] float array} ({} without rows, or without
+    the file: a run shorter than the recorder's interval writes none); an empty cell (a column
+    the row's writer did not have) reads as NaN."""
     path = os.path.join(run_dir, "history.csv")
+    if not os.path.exists(path):
+        return {}
     with open(path) as fh:
         rows = list(csv.DictReader(fh))
     if not rows:

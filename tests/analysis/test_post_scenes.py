@@ -88,3 +88,21 @@ def test_axisymmetric_figures_equal_the_serial_analysis(tmp_path):
     run = _run("collapse3d_axisymmetric_quick.toml", ["time.t_end=0.05", "output.interval=0.025"],
                tmp_path / "run")
     _check(run, tmp_path, min_from_history=4)
+
+
+def test_run_shorter_than_the_recorder_interval_is_post_processed(tmp_path):
+    """A 3-step run writes no history row (the recorder samples every 10 steps), so no
+    history.csv: its figures come from the snapshots (before: 'post-processing failed:
+    FileNotFoundError ... history.csv' and no figures)."""
+    from mpigran.jobfile import resolve_dict
+    from mpigran.run import run_job
+    path = tmp_path / "col"
+    run_job(resolve_dict({"scene": {"kind": "column", "dx": 0.01, "height": 0.05, "width": 0.1,
+                                    "h_over_dx": 2.0, "wall_layers": 4},
+                          "material": {"preset": "table4", "e0": 0.8966},
+                          "time": {"t_end": 1.0, "max_steps": 3},
+                          "output": {"path": str(path), "plots": False}}, name="short"), quiet=True)
+    assert not (path / "history.csv").exists()
+    m = measured(str(path))
+    assert "error" not in m, m
+    assert m["max_speed"] >= 0.0 and "median_speed_end_m_s" in m
