@@ -261,19 +261,27 @@ def _lower_bound(ds, value, n):
     return lo
 
 
+class History(dict):
+    """{column: [row] float array}; a column it does not have reads as an empty array (a run
+    without rows: every series is empty), while ``in`` still tells which columns exist."""
+
+    def __missing__(self, key):
+        return np.zeros(0)
+
+
 def read_history_csv(run_dir):
-    """history.csv of a run folder as {column: [row] float array} ({} without rows, or without
-    the file: a run shorter than the recorder's interval writes none); an empty cell (a column
-    the row's writer did not have) reads as NaN."""
+    """history.csv of a run folder as a History {column: [row] float array} (empty without rows,
+    or without the file: a run shorter than the recorder's interval writes none); an empty cell
+    (a column the row's writer did not have) reads as NaN."""
     path = os.path.join(run_dir, "history.csv")
     if not os.path.exists(path):
-        return {}
+        return History()
     with open(path) as fh:
         rows = list(csv.DictReader(fh))
     if not rows:
-        return {}
-    return {k: np.array([float(r[k]) if r.get(k) not in (None, "") else np.nan for r in rows])
-            for k in rows[0]}
+        return History()
+    return History({k: np.array([float(r[k]) if r.get(k) not in (None, "") else np.nan for r in rows])
+                    for k in rows[0]})
 
 
 class _Scope:

@@ -106,3 +106,7 @@ def test_run_shorter_than_the_recorder_interval_is_post_processed(tmp_path):
     m = measured(str(path))
     assert "error" not in m, m
     assert m["max_speed"] >= 0.0 and "median_speed_end_m_s" in m
+    # the analyses that read time series from the history see empty series, not a KeyError
+    for job in ("collapse_quick.toml", "drum_w1.toml"):
+        run = _run(job, ["time.max_steps=3"], tmp_path / job)
+        assert "error" not in measured(run), (job, measured(run))
