@@ -82,34 +82,26 @@ def _gradient(pi, pj, x, m, rho, kind, s, n_owned, inv_h, fac, Ag, grad, ok):
         if kind[i] != GRANULAR:
             continue
         # solve A_g^T y = rhs per component (rhs_b = sum_a y_a A_ab for y = grad s)
+        A = Ag[i]
         if dim == 2:
-            a00 = Ag[i, 0, 0]; a01 = Ag[i, 0, 1]; a10 = Ag[i, 1, 0]; a11 = Ag[i, 1, 1]
-            det = a00 * a11 - a01 * a10
-            if abs(det) < DET_MIN:
-                for c in range(nc):
-                    for b in range(dim):
-                        grad[i, c, b] = 0.0
-                continue
-            ok[i] = 1
-            for c in range(nc):
-                r0 = grad[i, c, 0]
-                r1 = grad[i, c, 1]
-                # [a00 a10; a01 a11] y = r  (A^T)
-                grad[i, c, 0] = (a11 * r0 - a10 * r1) / det
-                grad[i, c, 1] = (-a01 * r0 + a00 * r1) / det
-        else:
-            # inverse of A^T by cofactors
-            A = Ag[i]
+            det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+        else:                                  # by cofactors of the first row
             c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
             c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
             c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
             det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
-            if abs(det) < DET_MIN:
-                for c in range(nc):
-                    for b in range(dim):
-                        grad[i, c, b] = 0.0
-                continue
-            ok[i] = 1
+        if abs(det) < DET_MIN:
+            grad[i, :, :] = 0.0
+            continue
+        ok[i] = 1
+        if dim == 2:
+            for c in range(nc):
+                r0 = grad[i, c, 0]
+                r1 = grad[i, c, 1]
+                # [a00 a10; a01 a11] y = r  (A^T)
+                grad[i, c, 0] = (A[1, 1] * r0 - A[1, 0] * r1) / det
+                grad[i, c, 1] = (-A[0, 1] * r0 + A[0, 0] * r1) / det
+        else:
             inv = np.empty((3, 3))             # inv = A^-1
             inv[0, 0] = c00 / det
             inv[1, 0] = c01 / det
