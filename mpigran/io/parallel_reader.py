@@ -262,10 +262,13 @@ def _lower_bound(ds, value, n):
 
 
 class History(dict):
-    """{column: [row] float array}; a column it does not have reads as an empty array (a run
-    without rows: every series is empty), while ``in`` still tells which columns exist."""
+    """{column: [row] float array}. Without rows (no columns at all) every column reads as an
+    empty array, so a run shorter than the recorder's interval has empty series; with rows, a
+    column it does not have is a KeyError as for any dict (an older run's history)."""
 
     def __missing__(self, key):
+        if self:
+            raise KeyError(key)
         return np.zeros(0)
 
 
