@@ -19,8 +19,8 @@ pattern decays at a rate of order delta c / h.
 Pairs are granular-granular only, both for the gradient and for the diffusion. The walls'
 dummy stress is an extrapolation of the material's, not material, so no flux crosses a wall.
 The gradient is renormalised with the granular neighbours' own matrix A_g (exactness needs
-the same pairs as the sum). A particle whose A_g is near singular gets no gradient and takes
-part in no pair. This happens to a particle with too few granular neighbours, e.g. a spray
+the same pairs as the sum), by ``renormalisation.renormalise`` and its near-singular test. A
+particle whose A_g falls back there gets no gradient and takes part in no pair. This happens to a particle with too few granular neighbours, e.g. a spray
 particle. The rows of Voigt components that a 2-D run does not use (yz, xy) stay zero.
 
 Arrays: x [row, dim], m, rho, kind [row], s = sigma_h [row, 6]; grad [row, 6, dim]; ok [row]
@@ -28,20 +28,19 @@ int8; ds [n_owned, 6] (the rate, added to).
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from ..kernels import grad_factor, kernel_constants
 from ..particles import GRANULAR
+from .renormalisation import COND_MAX, DET_MIN, renormalise
 
-DET_MIN = 0.1      # |det A_g| below this (A_g ~ I for a full support): no gradient, no diffusion
 
 
 @njit(cache=True, fastmath=False)
-def _gradient(pi, pj, x, m, rho, kind, s, n_owned, inv_h, fac, Ag, grad, ok):
-    """grad [n_owned, 6, dim] = A_g^-T sum_j V_j (s_j - s_i) grad_i W_ij over granular pairs; ok."""
+def _gradient_sums(pi, pj, x, m, rho, kind, s, n_owned, inv_h, fac, Ag, grad):
+    """Over granular pairs: A_g [n_owned, dim, dim] = sum_j V_j (x_j - x_i) (x) grad_i W_ij and
+    grad [n_owned, 6, dim] = sum_j V_j (s_j - s_i) grad_i W_ij (uncorrected; ``_solve`` corrects)."""
     dim = x.shape[1]
     nc = s.shape[1]
     Ag[:n_owned] = 0.0
@@ -77,48 +76,26 @@ def _gradient(pi, pj, x, m, rho, kind, s, n_owned, inv_h, fac, Ag, grad, ok):
                 grad[i, c, b] += vj * ds * g[b]
                 if jo:
                     grad[j, c, b] += vi * ds * g[b]   # (s_i - s_j)(grad_j W_ji) = same product
+
+
+@njit(cache=True, fastmath=False)
+def _solve(M, fallback, kind, n_owned, grad, ok):
+    """grad_i = M_i rhs_i per component (M = A_g^-T from renormalise) where A_g is regular; else
+    no gradient (ok 0)."""
+    nc = grad.shape[1]
+    dim = grad.shape[2]
+    r = np.empty(3)
     for i in range(n_owned):
-        ok[i] = 0
-        if kind[i] != GRANULAR:
-            continue
-        # solve A_g^T y = rhs per component (rhs_b = sum_a y_a A_ab for y = grad s)
-        A = Ag[i]
-        if dim == 2:
-            det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-        else:                                  # by cofactors of the first row
-            c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
-            c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
-            c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
-            det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
-        if abs(det) < DET_MIN:
-            grad[i, :, :] = 0.0
-            continue
-        ok[i] = 1
-        if dim == 2:
-            for c in range(nc):
-                r0 = grad[i, c, 0]
-                r1 = grad[i, c, 1]
-                # [a00 a10; a01 a11] y = r  (A^T)
-                grad[i, c, 0] = (A[1, 1] * r0 - A[1, 0] * r1) / det
-                grad[i, c, 1] = (-A[0, 1] * r0 + A[0, 0] * r1) / det
-        else:
-            inv = np.empty((3, 3))             # inv = A^-1
-            inv[0, 0] = c00 / det
-            inv[1, 0] = c01 / det
-            inv[2, 0] = c02 / det
-            inv[0, 1] = (A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2]) / det
-            inv[1, 1] = (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]) / det
-            inv[2, 1] = (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]) / det
-            inv[0, 2] = (A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1]) / det
-            inv[1, 2] = (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]) / det
-            inv[2, 2] = (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) / det
-            for c in range(nc):
-                r0 = grad[i, c, 0]
-                r1 = grad[i, c, 1]
-                r2_ = grad[i, c, 2]
-                for a in range(3):
-                    # y = A^-T r: y_a = sum_b inv[b, a] r_b
-                    grad[i, c, a] = inv[0, a] * r0 + inv[1, a] * r1 + inv[2, a] * r2_
+        ok[i] = 1 if kind[i] == GRANULAR and fallback[i] == 0 else 0
+        for c in range(nc):
+            for a in range(dim):
+                r[a] = grad[i, c, a]
+            for a in range(dim):
+                y = 0.0
+                if ok[i]:
+                    for b in range(dim):
+                        y += M[i, a, b] * r[b]
+                grad[i, c, a] = y
 
 
 @njit(cache=True, fastmath=False)
@@ -159,25 +136,40 @@ def _diffuse(pi, pj, x, m, rho, kind, s, grad, ok, n_owned, coef, inv_h, fac, ds
                 ds_out[j, c] -= ci * q          # psi_ji = psi_ij, grad_j W_ji = -grad_i W_ij
 
 
+def sigma_gradient(pi, pj, x, m, rho, kind, s, n_owned, inv_h, fac, grad, ok, Ag=None, M=None, fallback=None):
+    """grad [n_owned, 6, dim] = the renormalised gradient of s over granular pairs, ok [n_owned]
+    = 1 where it exists; Ag, M [>= n_owned, dim, dim] and fallback [>= n_owned] are optional scratch."""
+    dim = x.shape[1]
+    if Ag is None:
+        Ag, M, fallback = np.zeros((n_owned, dim, dim)), np.zeros((n_owned, dim, dim)), np.zeros(n_owned, np.int8)
+    Ag, M, fallback = Ag[:n_owned], M[:n_owned], fallback[:n_owned]
+    _gradient_sums(pi, pj, x, m, rho, kind, s, n_owned, inv_h, fac, Ag, grad)
+    renormalise(Ag, DET_MIN, COND_MAX, M, fallback)
+    _solve(M, fallback, kind, n_owned, grad, ok)
+
+
 class StressDiffusion:
     """The two pair passes and their scratch, per rank (physics/rates.py calls ``add_rate``)."""
 
     def __init__(self, dim, h, delta, c):
         self.dim = dim
-        self.h = float(h)
         self.coef = float(delta) * float(h) * float(c)     # delta h c, m^2/s
         self.inv_h, self.fac = kernel_constants(float(h), dim)
-        self._Ag = np.zeros((0, dim, dim))
+        self._n = -1
 
     def fields(self):
         return ["grad_sigma_h", "sdiff_ok"]
 
     def gradient(self, pi, pj, p):
         n = p.n_owned
-        if self._Ag.shape[0] < n:
-            self._Ag = np.zeros((n + n // 4 + 16, self.dim, self.dim))
-        _gradient(pi, pj, p.x, p.m, p.rho, p.kind, p.sigma_h, n, self.inv_h, self.fac, self._Ag,
-                  p.grad_sigma_h, p.sdiff_ok)
+        if n > self._n:
+            cap = n + n // 4 + 16
+            self._Ag = np.zeros((cap, self.dim, self.dim))   # [particle, dim, dim] A_g
+            self._M = np.zeros((cap, self.dim, self.dim))    # [particle, dim, dim] A_g^-T
+            self._fb = np.zeros(cap, np.int8)                # [particle] 1: A_g near singular
+            self._n = cap
+        sigma_gradient(pi, pj, p.x, p.m, p.rho, p.kind, p.sigma_h, n, self.inv_h, self.fac,
+                       p.grad_sigma_h, p.sdiff_ok, self._Ag, self._M, self._fb)
 
     def add_rate(self, pi, pj, p):
         """dsigma_h of the owned rows += the diffusion (ghost grad_sigma_h, sdiff_ok refreshed)."""

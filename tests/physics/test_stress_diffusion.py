@@ -6,7 +6,7 @@ import pytest
 from mpigran.kernels import kernel_constants
 from mpigran.neighbours import find_pairs
 from mpigran.particles import GRANULAR, WALL
-from mpigran.physics.stress_diffusion import _diffuse, _gradient
+from mpigran.physics.stress_diffusion import _diffuse, sigma_gradient
 
 DX = 0.004
 H = 2.0 * DX
@@ -31,10 +31,9 @@ def _rate(x, m, rho, kind, s, coef=1.0, corrected=True):
     n, dim = x.shape
     pi, pj = find_pairs(x, n, 2.0 * H)
     inv_h, fac = kernel_constants(H, dim)
-    Ag = np.zeros((n, dim, dim))
     grad = np.zeros((n, 6, dim))
     ok = np.zeros(n, dtype=np.int8)
-    _gradient(pi, pj, x, m, rho, kind, s, n, inv_h, fac, Ag, grad, ok)
+    sigma_gradient(pi, pj, x, m, rho, kind, s, n, inv_h, fac, grad, ok)
     if not corrected:
         grad[:] = 0.0
     ds = np.zeros((n, 6))
