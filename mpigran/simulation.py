@@ -17,6 +17,7 @@ walls, recorders get (step, t, particles), ``OutputFields.restore`` returns a
 from __future__ import annotations
 
 import math
+import resource
 import time
 
 import numpy as np
@@ -272,6 +273,10 @@ class Simulation:
         mass, count = self.sinks.totals(self.reducer)
         return {"discharged_mass": mass, "discharged_particles": count, "particles_initial": self.scene.n_global}
 
+    def _peak_rss(self):
+        own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0
+        return {"max_rank": float(self.reducer.max(own)), "sum": float(self.reducer.sum(own))}
+
     def _summary(self, wall, n_global, status):
         counts = {k: int(self.reducer.sum(v)) for k, v in self.material.counts.items()}
         return {
@@ -284,6 +289,10 @@ class Simulation:
             "pair_searches": int(self.evaluate.n_builds),
             "imbalance_final": self.decomp.imbalance(self.ctx, self.p.n_owned),
             "guard_counts": counts,
+            # peak resident memory (getrusage ru_maxrss, KiB on Linux): the largest rank and the
+            # sum, whole run (interpreter, compiled kernels and MPI included), so a user sizes a
+            # bigger job from a smaller one (mpigran check's model: mpigran/memory.py)
+            "peak_rss_bytes": self._peak_rss(),
             "phase_seconds": {k: float(v) for k, v in self.evaluate.timers.items()},
             "scene_info": {k: (float(v) if isinstance(v, (int, float, np.floating)) else v)
                            for k, v in self.scene.info.items()},

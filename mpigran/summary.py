@@ -133,6 +133,15 @@ def guard_line(s):
     return "guards: " + "; ".join(parts)
 
 
+def memory_lines(s):
+    """Peak resident memory of the run (summary.json's peak_rss_bytes; absent in older runs)."""
+    rss = s.get("peak_rss_bytes")
+    if not rss or not s.get("particles"):
+        return []
+    return [f"memory: peak {rss['max_rank'] / 1e9:.3g} GB on the largest rank, {rss['sum'] / 1e9:.3g} GB "
+            f"in all = {rss['sum'] / s['particles']:.0f} B per particle (fixed costs included)"]
+
+
 def output_lines(run_dir):
     lines = [f"run folder {run_dir}"]
     xdmf = os.path.join(run_dir, XDMF_NAME)
@@ -165,7 +174,7 @@ def summary_text(run_dir) -> str:
             f"({s.get('steps')} steps, {s.get('particles')} particles, {s.get('ranks')} rank"
             f"{'' if s.get('ranks') == 1 else 's'}, "
             f"wall {g3(s.get('wall_time_s'), 's')})")
-    body = measured_lines(s.get("scene"), s.get("measured")) + [guard_line(s)] + output_lines(run_dir)
+    body = measured_lines(s.get("scene"), s.get("measured")) + [guard_line(s)] + memory_lines(s) + output_lines(run_dir)
     return "\n".join([head] + [f"  {ln}" for ln in body])
 
 
