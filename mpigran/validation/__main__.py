@@ -55,6 +55,8 @@ def main(argv=None):
     ap.add_argument("--force", action="store_true", help="rerun cases whose results exist")
     ap.add_argument("--rerun", action="append", default=[], metavar="CASE",
                     help="run this case again even if finished (repeatable)")
+    ap.add_argument("--only", action="append", default=[], metavar="CASE",
+                    help="run no case but this one (repeatable); the others are reused")
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: rebuild the report from the cases finished so far")
     ap.add_argument("--reanalyse", action="store_true",
@@ -73,7 +75,7 @@ def main(argv=None):
                 stability.run_all(root, docs)
             continue
         results[sc] = study(sc, a.quick, root, docs, force=a.force, report_only=a.report_only,
-                            rerun=set(a.rerun), again=a.reanalyse)
+                            rerun=set(a.rerun), again=a.reanalyse, only=set(a.only))
     if results:
         # one table over every scene studied so far (scenes may be run one at a time)
         from .study import load_scene

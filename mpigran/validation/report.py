@@ -180,12 +180,14 @@ def readme(scene, records, res, quick, picture=None):
              f"Metric: {METRIC_TEXT[scene]}", "",
              f"Mode: {'quick' if quick else 'full'}; reproduce with `scripts/validate {scene}"
              f"{' --quick' if quick else ''}` (2 ranks; finished cases are reused; "
-             f"`--report-only` rebuilds this page from the finished runs). The cases' wall time adds up to "
+             f"`--report-only` rebuilds this page from the finished runs, `--only CASE` runs that case alone; "
+             f"a case marked (kept) is the last report's record, its run folder is not on this machine). "
+             f"The cases' wall time adds up to "
              f"{sum(r.get('wall_time_s') or 0.0 for r in records):.0f} s on this machine (2 cores).", "",
              "| case | varies | value | status | particles | steps | wall (s) | measured | reference | error | finished (UTC) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
-        lines.append(f"| {r['case']} | {r['knob']} | {fmt(r['value'])} | {r['status']} | {fmt(r.get('particles'))} | "
+        lines.append(f"| {r['case']} | {r['knob']} | {fmt(r['value'])} | {r['status']}{' (kept)' if r.get('kept') else ''} | {fmt(r.get('particles'))} | "
                      f"{fmt(r.get('steps'))} | {fmt(r.get('wall_time_s'))} | {fmt(r.get('value_measured'), 6)} | "
                      f"{fmt(r.get('reference'), 6)} | {fmt(r.get('error'))} | {r.get('finished_utc', '')} |")
     pending = [r["case"] for r in records if r["status"] == "not run"]

@@ -320,16 +320,39 @@ def load_scene(docs, scene):
     return d["records"], d["results"]
 
 
-def study(scene, quick, root, docs, force=False, log=print, report_only=False, rerun=(), again=False):
+def _kept(previous, case):
+    """The last report's record of ``case`` if it finished with the same settings (records of
+    older reports carry no spec: matched by name), else None."""
+    for r in previous:
+        if r.get("case") == case["name"] and r.get("status") == "completed" \
+                and r.get("spec", case) == case:
+            return dict(r, kept=True, resumed=True)
+    return None
+
+
+def study(scene, quick, root, docs, force=False, log=print, report_only=False, rerun=(), again=False,
+          only=()):
     """Run (or reuse) a scene's cases and write its report; ``rerun``: case names to run again
     even if finished (e.g. to re-time runs that shared the cores); ``again``: recompute the
-    reused cases' figures from their run folders (the analysis changed, the runs did not)."""
+    reused cases' figures from their run folders (the analysis changed, the runs did not);
+    ``only``: run no case but these (the others are reused).
+
+    A case that is not run and has no run folder under ``root`` (another machine's study, a
+    cleaned run tree) keeps the record of the last report in ``docs`` if that one finished with
+    the same settings, so a study can be completed case by case."""
     recs = []
+    previous = (load_scene(docs, scene) or ([], {}))[0]
     for case in C.CASES[scene](quick):
-        r = run_case(scene, case, root, force or case["name"] in rerun, report_only and case["name"] not in rerun,
+        skip = report_only or bool(only) and case["name"] not in only
+        r = run_case(scene, case, root, force or case["name"] in rerun, skip and case["name"] not in rerun,
                      again=again)
+        if r["status"] == "not run":
+            r = _kept(previous, case) or r
+        else:
+            r["spec"] = case
         log(f"  {scene}/{case['name']}: {r['status']} {r.get('message', '')} error={r.get('error')} "
-            f"wall={r.get('wall_time_s', 0):.1f}s{' (reused)' if r.get('resumed') else ''}")
+            f"wall={r.get('wall_time_s', 0):.1f}s"
+            f"{' (kept from the last report)' if r.get('kept') else ' (reused)' if r.get('resumed') else ''}")
         recs.append(r)
     res = analyse(scene, recs)
     write_docs(scene, recs, res, docs, quick, root)
