@@ -262,6 +262,10 @@ MATERIAL_GRANULAR = {
     "igs_m_T": Key("float", 2.0, "", "[1, inf)", help="stiffness multiplier after a 90 deg change of direction"),
     "igs_beta_r": Key("float", 0.5, "", "(0, inf)", help="exponent of the intergranular-strain evolution"),
     "igs_chi": Key("float", 6.0, "", "(0, inf)", help="exponent of the stiffness interpolation rho^chi"),
+    "igs_damping": Key("float", 0.0, "s", "[0, inf)",
+                       help="small-strain damping: Rayleigh time beta of a viscous stress beta (1 - rho^chi) m_R L:D "
+                            "inside the intergranular strain's elastic range (damping ratio pi f beta at "
+                            "frequency f; docs/rest_state.md); 0: off"),
 }
 
 MATERIAL_ELASTIC = {

@@ -306,6 +306,9 @@ def _consistency(chk, job):
         if mat["intergranular_strain"] and mat["igs_m_R"] < mat["igs_m_T"]:
             chk.fail("material", "igs_m_R", f"igs_m_R = {mat['igs_m_R']!r} below igs_m_T = {mat['igs_m_T']!r}: "
                                             "a reversal must be at least as stiff as a 90 deg turn")
+        if mat.get("igs_damping", 0.0) > 0.0 and not mat["intergranular_strain"]:
+            chk.fail("material", "igs_damping", f"{mat['igs_damping']!r} s needs intergranular_strain = true "
+                                                "(it acts inside the intergranular strain's elastic range)")
         if mat["tension_cutoff"] == "rankine" and mat.get("phi_deg") is None:
             chk.fail("material", "tension_cutoff", '"rankine" needs the friction angle [material] phi_deg '
                                                    "(K_a = (1 - sin phi) / (1 + sin phi))")

@@ -23,6 +23,20 @@ strain of a few R the state is rho = 1, d = D/|D| and T° is eq. 3 exactly
 (steady flow is unchanged); after a reversal the response is hypoelastic
 (m_R L:D, no ||D|| term), so a cycle smaller than R does not ratchet.
 L:X = c1 tr(T) X + c2 tr(T X) T / tr T for any symmetric X.
+
+Small-strain damping (``igs_damping`` = beta > 0, off by default): inside the elastic range
+the model is hypoelastic and dissipates nothing, so a resting deposit rings with only the
+numerical viscosities' damping (docs/rest_state.md §3: zeta ~ 1.2 % at 20 Hz). Sands dissipate
+~1-3 % per cycle at strains below 1e-5 (the minimum damping ratio D_min of resonant-column
+tests). With ``igs_damping`` the total stress gains the Rayleigh (stiffness-proportional)
+viscous stress of the elastic tangent,
+
+    sigma_d = beta (1 - rho^chi) m_R L:D,     damping ratio zeta = pi f beta at frequency f,
+
+the standard Rayleigh damping of dynamic soil analyses, faded out as the intergranular strain
+mobilises: in monotonic flow rho -> 1 and sigma_d -> 0, so steady and slow flow keep eq. 3.
+It is not integrated (an instantaneous stress, like sigma_v) and takes no spin, so a rigid
+rotation is not damped.
 """
 import math
 
@@ -30,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from .hypoplastic import _rate_given_ie, density_function
-from .params import (I_C1, I_C2, I_C3, I_C4, I_IGS_BR, I_IGS_CHI, I_IGS_MR,
+from .params import (I_C1, I_C2, I_C3, I_C4, I_IGS_BR, I_IGS_CHI, I_IGS_DAMP, I_IGS_MR,
                      I_IGS_MT, I_IGS_R)
 
 
@@ -113,3 +127,61 @@ def clip_intergranular(igs, r_max):
             n_clip += 1
     return n_clip
 
+
+
+@njit(cache=True, fastmath=False)
+def add_small_strain_damping(t33, l33, h33, prm, out33):
+    """out33 += beta (1 - rho^chi) m_R L:D at one point (see the module docstring); T, L, delta,
+    out [3, 3]. Nothing for beta = 0 or a stress-free point (no elastic stiffness)."""
+    beta = prm[I_IGS_DAMP]
+    if beta <= 0.0:
+        return
+    tr_t = t33[0, 0] + t33[1, 1] + t33[2, 2]
+    if tr_t >= 0.0:
+        return
+    nh = 0.0
+    for i in range(3):
+        for j in range(3):
+            nh += h33[i, j] * h33[i, j]
+    r = min(math.sqrt(nh) / prm[I_IGS_R], 1.0)
+    f = beta * (1.0 - r ** prm[I_IGS_CHI]) * prm[I_IGS_MR]
+    if f <= 0.0:
+        return
+    tr_td = 0.0
+    for i in range(3):
+        for j in range(3):
+            tr_td += t33[i, j] * 0.5 * (l33[i, j] + l33[j, i])
+    a = f * prm[I_C1] * tr_t
+    b = f * prm[I_C2] * tr_td / tr_t
+    for i in range(3):
+        for j in range(3):
+            out33[i, j] += a * 0.5 * (l33[i, j] + l33[j, i]) + b * t33[i, j]
+
+
+@njit(cache=True, fastmath=False)
+def damping_viscosity(sigma_h, igs, rho, prm):
+    """max_i beta (1 - rho_i^chi) m_R (|c1| |tr T_i| + |c2| |T_i|^2 / |tr T_i|) / rho_i (m^2/s):
+    a bound on the kinematic viscosity of ``add_small_strain_damping`` (|tr(T D)| <= |T| |D|, so
+    |L:D| <= (|c1| |tr T| + |c2| |T|^2 / |tr T|) |D|) for the explicit limit dt <= visc_C h^2 / nu.
+    sigma_h, igs [n, 6] Voigt."""
+    beta = prm[I_IGS_DAMP]
+    if beta <= 0.0:
+        return 0.0
+    k = beta * prm[I_IGS_MR]
+    c1, c2 = abs(prm[I_C1]), abs(prm[I_C2])
+    m = 0.0
+    for p in range(sigma_h.shape[0]):
+        tr_t = sigma_h[p, 0] + sigma_h[p, 1] + sigma_h[p, 2]
+        if tr_t >= 0.0:
+            continue
+        s = 0.0
+        t2 = 0.0
+        for q in range(3):
+            s += igs[p, q] * igs[p, q]
+            t2 += sigma_h[p, q] * sigma_h[p, q]
+        for q in range(3, 6):
+            s += 2.0 * igs[p, q] * igs[p, q]
+            t2 += 2.0 * sigma_h[p, q] * sigma_h[p, q]
+        r = min(math.sqrt(s) / prm[I_IGS_R], 1.0)
+        m = max(m, k * (1.0 - r ** prm[I_IGS_CHI]) * (c1 * (-tr_t) + c2 * t2 / (-tr_t)) / rho[p])
+    return m

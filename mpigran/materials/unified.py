@@ -11,8 +11,8 @@ from numba import njit
 
 from .bagnold import bagnold_stress
 from .hypoplastic import TR_TINY, density_function, rate_given_ie, hypoplastic_rate_scratch
-from .intergranular import igs_rate_scratch
-from .params import (I_BAGNOLD, I_IGS, I_IGS_MR, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
+from .intergranular import add_small_strain_damping, igs_rate_scratch
+from .params import (I_BAGNOLD, I_IGS, I_IGS_DAMP, I_IGS_MR, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
                      I_RHO_S, I_TAN_AI)
 from .voigt import from_33, to_33
 
@@ -47,13 +47,15 @@ def constitutive_update(sigma_h, l, rho, rho_s, prm, out_dsig_h, out_sigma):
 @njit(cache=True, fastmath=False)
 def constitutive_update_igs(sigma_h, igs, l, rho, rho_s, prm, out_dsig_h, out_digs, out_sigma):
     """constitutive_update with the intergranular strain igs [n,6] (materials/intergranular.py):
-    also its rate out_digs [n,6] (1/s)."""
+    also its rate out_digs [n,6] (1/s); with igs_damping the total stress includes the
+    small-strain damping stress (intergranular.add_small_strain_damping)."""
     t33 = np.empty((3, 3))
     h33 = np.empty((3, 3))
     r33 = np.empty((3, 3))
     rh33 = np.empty((3, 3))
     v33 = np.empty((3, 3))
     d, w, ts, l_eff = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    damp = prm[I_IGS_DAMP] > 0.0
     for p in range(sigma_h.shape[0]):
         e = rho_s / rho[p] - 1.0
         to_33(sigma_h[p], t33)
@@ -61,6 +63,12 @@ def constitutive_update_igs(sigma_h, igs, l, rho, rho_s, prm, out_dsig_h, out_di
         igs_rate_scratch(t33, l[p], e, prm, h33, r33, rh33, d, w, ts, l_eff)
         from_33(r33, out_dsig_h[p])
         from_33(rh33, out_digs[p])
+        if damp:                                   # sigma_d into t33 (materials/intergranular.py)
+            r33[:, :] = 0.0
+            add_small_strain_damping(t33, l[p], h33, prm, r33)
+            for i in range(3):
+                for j in range(3):
+                    t33[i, j] += r33[i, j]
         _total_stress(sigma_h[p], l[p], prm, t33, v33, out_sigma[p])
 
 

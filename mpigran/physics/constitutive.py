@@ -120,11 +120,19 @@ class GranularMaterial:
         return float(max_stiffness_rate(p.owned("L"), self.prm))
 
     def viscosity(self, p):
-        """max kinematic Bagnold viscosity nu = 2 k_v sqrt(J2) / rho (m^2/s)."""
-        if p.n_owned == 0 or not self.mat["bagnold"]:
+        """max kinematic viscosity (m^2/s) of the stresses that are not integrated: Bagnold's
+        nu = 2 k_v sqrt(J2) / rho, and the small-strain damping's bound (igs_damping)."""
+        if p.n_owned == 0:
             return 0.0
-        from .particle_loops import max_kinematic_viscosity
-        return float(max_kinematic_viscosity(p.owned("L"), p.owned("rho"), self.mat["k_v"]))
+        nu = 0.0
+        if self.mat["bagnold"]:
+            from .particle_loops import max_kinematic_viscosity
+            nu = float(max_kinematic_viscosity(p.owned("L"), p.owned("rho"), self.mat["k_v"]))
+        if self.igs and self.mat.get("igs_damping", 0.0) > 0.0:
+            from ..materials.intergranular import damping_viscosity
+            nu = max(nu, float(damping_viscosity(p.owned("sigma_h"), p.owned("igs"), p.owned("rho"),
+                                                 self.prm)))
+        return nu
 
 
 def make_material(scene, mat):

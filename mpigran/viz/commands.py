@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 
 EXIT_BAD_REQUEST = 2
+EXIT_DIFFER = 1            # mpigran compare --tol: the runs differ by more than the tolerance
 
 
 def _guarded(fn):
@@ -43,6 +44,25 @@ def _plot(args):
     return 0
 
 
+def _compare(args):
+    from ..io.compare import CompareError, compare_runs, format_comparison
+    try:
+        res = compare_runs(args.run, args.other, args.step, args.field or None)
+    except (CompareError, FileNotFoundError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_BAD_REQUEST
+    print(format_comparison(res, args.run, args.other), flush=True)
+    if args.tol is not None:
+        worst = max((s for _, s in res["fields"].values()), default=0.0)
+        missing = res["only_a"] + res["only_b"]
+        if worst > args.tol or missing:
+            print(f"differ: largest scaled difference {worst:.3g} > {args.tol:g}" if worst > args.tol
+                  else f"differ: {missing} particles are not in both", flush=True)
+            return EXIT_DIFFER
+        print(f"equal within {args.tol:g}", flush=True)
+    return 0
+
+
 @_guarded
 def _movie(args):
     from .movie import make_movie
@@ -62,6 +82,14 @@ def add_commands(sub):
         return s
 
     with_run("summary", "print a finished run's results, guard counts and outputs").set_defaults(func=_summary)
+    s = with_run("compare", "compare two runs' snapshots of one step particle by particle (global id): "
+                            "a restart, another rank count")
+    s.add_argument("other", metavar="RUN_B", help="the other run folder (or snapshot file)")
+    s.add_argument("--step", type=int, metavar="N", help="the step (default: the last step both runs wrote)")
+    s.add_argument("--field", action="append", metavar="NAME", help="only this field (repeatable)")
+    s.add_argument("--tol", type=float, metavar="T",
+                   help="exit 1 if max |a - b| / max |a| of a field exceeds T (or a particle is missing)")
+    s.set_defaults(func=_compare)
     for name, helptext in (("plot", "PNG of the particles at one snapshot, coloured by a field"),
                            ("movie", "MP4 (ffmpeg) or GIF of the snapshots, coloured by a field")):
         s = with_run(name, helptext)
