@@ -27,6 +27,7 @@ EVOLVED = {
     "rho": ("drho", "rho0"),
     "sigma_h": ("dsigma_h", "sigma_h0"),
     "igs": ("digs", "igs0"),          # intergranular strain, when the material has it
+    "sdamp": ("dsdamp", "sdamp0"),    # low-passed small-strain damping stress (igs_damping_cutoff)
 }
 
 

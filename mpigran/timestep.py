@@ -51,6 +51,9 @@ def local_dt(p, scene, num, material):
     nu = material.viscosity(p)
     if nu > 0:
         cand["viscosity"] = num["visc_C"] * h * h / nu
+    tau = getattr(material, "relaxation_time", lambda: inf)()
+    if tau < inf:
+        cand["damping_filter"] = tau      # the low-passed damping's relaxation, explicit (dt < 2 tau)
     rule = min(cand, key=cand.get)
     return cand[rule], rule, {"a_max": amax, "c_state": c_state, "c_eff": c_eff}
 

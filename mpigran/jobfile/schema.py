@@ -266,6 +266,10 @@ MATERIAL_GRANULAR = {
                        help="small-strain damping: Rayleigh time beta of a viscous stress beta (1 - rho^chi) m_R L:D "
                             "inside the intergranular strain's elastic range (damping ratio pi f beta at "
                             "frequency f; docs/rest_state.md); 0: off"),
+    "igs_damping_cutoff": Key("float", 0.0, "Hz", "[0, inf)",
+                              help="low-pass the damping stress above this frequency (a Maxwell element: "
+                                   "no h^2 time-step limit, damping ratio pi f beta / (1 + (f/f_c)^2)); "
+                                   "0: the instantaneous Rayleigh stress"),
 }
 
 MATERIAL_ELASTIC = {

@@ -160,10 +160,13 @@ def add_small_strain_damping(t33, l33, h33, prm, out33):
 
 @njit(cache=True, fastmath=False)
 def damping_viscosity(sigma_h, igs, rho, prm):
-    """max_i beta (1 - rho_i^chi) m_R (|c1| |tr T_i| + |c2| |T_i|^2 / |tr T_i|) / rho_i (m^2/s):
-    a bound on the kinematic viscosity of ``add_small_strain_damping`` (|tr(T D)| <= |T| |D|, so
-    |L:D| <= (|c1| |tr T| + |c2| |T|^2 / |tr T|) |D|) for the explicit limit dt <= visc_C h^2 / nu.
-    sigma_h, igs [n, 6] Voigt."""
+    """max_i beta (1 - rho_i^chi) m_R (|c1| |tr T_i| + |c2| g_i^2 / |tr T_i|) / rho_i (m^2/s), g_i
+    a Gershgorin bound on T_i's largest principal magnitude: a bound on the acoustic tensor of
+    ``add_small_strain_damping``, v . sigma_d(sym(v (x) n)) . n / rho for unit n, v (the
+    modulus of the viscous P and S modes; with T:D = v . T . n it is at most c1 tr T + c2
+    (v . T . n)^2 / tr T), for the explicit limit dt <= visc_C h^2 / nu. For a Newtonian
+    stress 2 mu D this measure is 2 mu / rho, twice Morris et al.'s nu, so visc_C = 0.125
+    keeps a factor 2 of margin. sigma_h, igs [n, 6] Voigt (xx, yy, zz, yz, xz, xy)."""
     beta = prm[I_IGS_DAMP]
     if beta <= 0.0:
         return 0.0
@@ -171,17 +174,17 @@ def damping_viscosity(sigma_h, igs, rho, prm):
     c1, c2 = abs(prm[I_C1]), abs(prm[I_C2])
     m = 0.0
     for p in range(sigma_h.shape[0]):
-        tr_t = sigma_h[p, 0] + sigma_h[p, 1] + sigma_h[p, 2]
+        t = sigma_h[p]
+        tr_t = t[0] + t[1] + t[2]
         if tr_t >= 0.0:
             continue
+        g = max(abs(t[0]) + abs(t[5]) + abs(t[4]),
+                max(abs(t[1]) + abs(t[5]) + abs(t[3]), abs(t[2]) + abs(t[4]) + abs(t[3])))
         s = 0.0
-        t2 = 0.0
         for q in range(3):
             s += igs[p, q] * igs[p, q]
-            t2 += sigma_h[p, q] * sigma_h[p, q]
         for q in range(3, 6):
             s += 2.0 * igs[p, q] * igs[p, q]
-            t2 += 2.0 * sigma_h[p, q] * sigma_h[p, q]
         r = min(math.sqrt(s) / prm[I_IGS_R], 1.0)
-        m = max(m, k * (1.0 - r ** prm[I_IGS_CHI]) * (c1 * (-tr_t) + c2 * t2 / (-tr_t)) / rho[p])
+        m = max(m, k * (1.0 - r ** prm[I_IGS_CHI]) * (c1 * (-tr_t) + c2 * g * g / (-tr_t)) / rho[p])
     return m

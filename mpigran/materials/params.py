@@ -17,8 +17,8 @@ from .presets import MATERIAL_DEFAULTS
 (I_C1, I_C2, I_C3, I_C4, I_EMIN, I_P1, I_P2, I_P3, I_Q1, I_Q2, I_Q3,
  I_KV, I_TAN_AI, I_RHO_S, I_E0, I_P_TOL, I_P_SEED, I_EPS_CRT, I_E_MAX,
  I_GAS_TRACE, I_BAGNOLD, I_IGS, I_IGS_R, I_IGS_MR, I_IGS_MT, I_IGS_BR,
- I_IGS_CHI, I_IGS_DAMP) = range(28)
-NPARAM = 28
+ I_IGS_CHI, I_IGS_DAMP, I_IGS_DAMP_TAU) = range(29)
+NPARAM = 29
 
 # The guard keys' defaults (docs/method/constitutive_model.md §6.5) are the job schema's
 # (presets.MATERIAL_DEFAULTS). e0 has no default: slot I_E0 holds the job's initial void
@@ -51,6 +51,8 @@ def pack(material: dict) -> np.ndarray:
                          (I_IGS_BR, "igs_beta_r"), (I_IGS_CHI, "igs_chi")):
             prm[idx] = float(m[key])
         prm[I_IGS_DAMP] = float(m.get("igs_damping", 0.0))   # s; 0: off (intergranular.py)
+        f_c = float(m.get("igs_damping_cutoff", 0.0))          # Hz -> the filter's time, s; 0: none
+        prm[I_IGS_DAMP_TAU] = 1.0 / (2.0 * math.pi * f_c) if f_c > 0.0 else 0.0
     prm[I_E0] = float(m["e0"]) if "e0" in m else math.nan
     prm[I_TAN_AI] = math.tan(float(m["alpha_i"]))
     prm[I_BAGNOLD] = 1.0 if m["bagnold"] else 0.0

@@ -12,7 +12,7 @@ from numba import njit
 from .bagnold import bagnold_stress
 from .hypoplastic import TR_TINY, density_function, rate_given_ie, hypoplastic_rate_scratch
 from .intergranular import add_small_strain_damping, igs_rate_scratch
-from .params import (I_BAGNOLD, I_IGS, I_IGS_DAMP, I_IGS_MR, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
+from .params import (I_BAGNOLD, I_IGS, I_IGS_DAMP, I_IGS_DAMP_TAU, I_IGS_MR, I_C1, I_C2, I_C3, I_C4, I_GAS_TRACE, I_KV,
                      I_RHO_S, I_TAN_AI)
 from .voigt import from_33, to_33
 
@@ -45,17 +45,23 @@ def constitutive_update(sigma_h, l, rho, rho_s, prm, out_dsig_h, out_sigma):
 
 
 @njit(cache=True, fastmath=False)
-def constitutive_update_igs(sigma_h, igs, l, rho, rho_s, prm, out_dsig_h, out_digs, out_sigma):
+def constitutive_update_igs(sigma_h, igs, sdamp, l, rho, rho_s, prm, out_dsig_h, out_digs, out_dsdamp,
+                            out_sigma):
     """constitutive_update with the intergranular strain igs [n,6] (materials/intergranular.py):
-    also its rate out_digs [n,6] (1/s); with igs_damping the total stress includes the
-    small-strain damping stress (intergranular.add_small_strain_damping)."""
+    also its rate out_digs [n,6] (1/s). With igs_damping the total stress includes the
+    small-strain damping stress sigma_d (intergranular.add_small_strain_damping): as is
+    (sdamp, out_dsdamp of shape (0, 6)), or low-passed with the filter time tau = prm[I_IGS_DAMP_TAU]:
+    the state sdamp [n,6] enters the total stress and out_dsdamp = (sigma_d - sdamp) / tau."""
     t33 = np.empty((3, 3))
     h33 = np.empty((3, 3))
     r33 = np.empty((3, 3))
     rh33 = np.empty((3, 3))
     v33 = np.empty((3, 3))
+    a6 = np.empty(6)
     d, w, ts, l_eff = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     damp = prm[I_IGS_DAMP] > 0.0
+    filtered = damp and sdamp.shape[0] == sigma_h.shape[0]
+    inv_tau = 1.0 / prm[I_IGS_DAMP_TAU] if filtered else 0.0
     for p in range(sigma_h.shape[0]):
         e = rho_s / rho[p] - 1.0
         to_33(sigma_h[p], t33)
@@ -63,9 +69,14 @@ def constitutive_update_igs(sigma_h, igs, l, rho, rho_s, prm, out_dsig_h, out_di
         igs_rate_scratch(t33, l[p], e, prm, h33, r33, rh33, d, w, ts, l_eff)
         from_33(r33, out_dsig_h[p])
         from_33(rh33, out_digs[p])
-        if damp:                                   # sigma_d into t33 (materials/intergranular.py)
+        if damp:                                   # sigma_d (materials/intergranular.py)
             r33[:, :] = 0.0
             add_small_strain_damping(t33, l[p], h33, prm, r33)
+            if filtered:                           # Maxwell: the state enters, sigma_d drives it
+                from_33(r33, a6)
+                for k in range(6):
+                    out_dsdamp[p, k] = (a6[k] - sdamp[p, k]) * inv_tau
+                to_33(sdamp[p], r33)
             for i in range(3):
                 for j in range(3):
                     t33[i, j] += r33[i, j]
@@ -143,4 +154,8 @@ def p_wave_speed_bound(sigma_h, rho, prm):
     if prm[I_IGS] != 0.0:
         # intergranular strain: after a reversal the tangent is m_R L (materials/intergranular.py)
         c2max *= max(prm[I_IGS_MR], 1.0)
+        if prm[I_IGS_DAMP] > 0.0 and prm[I_IGS_DAMP_TAU] > 0.0:
+            # the low-passed damping is a Maxwell element: above its cut-off a spring of
+            # (beta / tau) m_R L in parallel, so the fast waves are stiffer by that share
+            c2max *= 1.0 + prm[I_IGS_DAMP] / prm[I_IGS_DAMP_TAU]
     return math.sqrt(c2max)

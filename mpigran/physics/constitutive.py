@@ -63,12 +63,20 @@ class GranularMaterial:
             self.counts["cutoff_seed_resets"] = 0
         if self.igs:
             self.counts["igs_clipped"] = 0
+        # small-strain damping: instantaneous (a viscous time-step limit) or low-passed (a state)
+        self.damping = self.igs and mat.get("igs_damping", 0.0) > 0.0
+        self.filtered = self.damping and mat.get("igs_damping_cutoff", 0.0) > 0.0
+        self._no_damp = np.zeros((0, 6))
 
     def update(self, p):
         if self.igs:
             from ..materials.unified import constitutive_update_igs
-            constitutive_update_igs(p.owned("sigma_h"), p.owned("igs"), p.owned("L"), p.owned("rho"),
-                                    self.rho_s, self.prm, p.owned("dsigma_h"), p.owned("digs"),
+            if self.filtered:
+                sd, dsd = p.owned("sdamp"), p.owned("dsdamp")
+            else:
+                sd = dsd = self._no_damp
+            constitutive_update_igs(p.owned("sigma_h"), p.owned("igs"), sd, p.owned("L"), p.owned("rho"),
+                                    self.rho_s, self.prm, p.owned("dsigma_h"), p.owned("digs"), dsd,
                                     p.owned("sigma"))
         else:
             from ..materials.unified import constitutive_update
@@ -106,6 +114,13 @@ class GranularMaterial:
             from ..materials.intergranular import clip_intergranular
             self.counts["igs_clipped"] += int(clip_intergranular(p.owned("igs"), self.mat["igs_R"]))
 
+    def relaxation_time(self):
+        """The low-passed damping's filter time (s; the explicit step must stay below it), or inf."""
+        if not self.filtered:
+            return math.inf
+        from ..materials.params import I_IGS_DAMP_TAU
+        return float(self.prm[I_IGS_DAMP_TAU])
+
     def wave_speed(self, p):
         from ..materials.unified import p_wave_speed_bound
         if p.n_owned == 0:
@@ -128,7 +143,7 @@ class GranularMaterial:
         if self.mat["bagnold"]:
             from .particle_loops import max_kinematic_viscosity
             nu = float(max_kinematic_viscosity(p.owned("L"), p.owned("rho"), self.mat["k_v"]))
-        if self.igs and self.mat.get("igs_damping", 0.0) > 0.0:
+        if self.damping and not self.filtered:
             from ..materials.intergranular import damping_viscosity
             nu = max(nu, float(damping_viscosity(p.owned("sigma_h"), p.owned("igs"), p.owned("rho"),
                                                  self.prm)))

@@ -34,6 +34,10 @@ def setup_scene(job):
         # one more evolved state per particle (materials/intergranular.py), zero at the start
         scene.fields = [*scene.fields, "igs", "digs", "igs0"]
         scene.evolved = [*scene.evolved, "igs"]
+        if job["material"]["igs_damping"] > 0.0 and job["material"]["igs_damping_cutoff"] > 0.0:
+            # the damping stress low-passed: a Maxwell element (materials/intergranular.py)
+            scene.fields = [*scene.fields, "sdamp", "dsdamp", "sdamp0"]
+            scene.evolved = [*scene.evolved, "sdamp"]
     if scene.material == "granular" and scene.momentum and job["numerics"]["delta_stress"] > 0.0:
         # the stress diffusion's gradient and its flag, ghosts included (physics/stress_diffusion.py)
         scene.fields = [*scene.fields, "grad_sigma_h", "sdiff_ok"]

@@ -32,11 +32,14 @@ def _state(rho_igs):
     return mat, t, lg, s6, h6
 
 
-def _run(prm, mat, lg, s6, h6):
+def _run(prm, mat, lg, s6, h6, sd=None):
     rho = np.array([mat["rho_s"] / 1.87])
     out_ds, out_dh, out_s = np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6))
-    constitutive_update_igs(s6, h6, lg[None], rho, mat["rho_s"], prm, out_ds, out_dh, out_s)
-    return out_ds, out_dh, out_s
+    none = np.zeros((0, 6))
+    out_dsd = np.zeros((1, 6)) if sd is not None else none
+    constitutive_update_igs(s6, h6, sd if sd is not None else none, lg[None], rho, mat["rho_s"], prm,
+                            out_ds, out_dh, out_dsd, out_s)
+    return (out_ds, out_dh, out_s) if sd is None else (out_ds, out_dh, out_s, out_dsd)
 
 
 @pytest.mark.parametrize("rho_igs", [0.0, 0.5])
@@ -73,8 +76,8 @@ def test_no_damping_once_mobilised_and_bitwise_off():
 
 @pytest.mark.parametrize("rho_igs", [0.0, 0.5])
 def test_time_step_viscosity_bounds_the_damping_stress(rho_igs):
-    """damping_viscosity bounds |sigma_d| / (rho |D|) over random D at the state (the explicit
-    viscous limit dt <= visc_C h^2 / nu must hold for any strain rate)."""
+    """damping_viscosity bounds the damping's acoustic tensor, v . sigma_d(sym(v n)) . n / rho over
+    unit n, v (the viscous P and S modes the explicit limit dt <= visc_C h^2 / nu is about)."""
     from mpigran.materials.intergranular import damping_viscosity
     mat, t, lg, s6, h6 = _state(rho_igs)
     prm = pack(mat)
@@ -84,12 +87,36 @@ def test_time_step_viscosity_bounds_the_damping_stress(rho_igs):
     nu = damping_viscosity(s6, h6, np.array([rho]), prm)
     rng = np.random.default_rng(3)
     worst = 0.0
-    for _ in range(200):
-        g = rng.normal(size=(3, 3))
+    for _ in range(300):
+        n, v = rng.normal(size=3), rng.normal(size=3)
+        n, v = n / np.linalg.norm(n), v / np.linalg.norm(v)
+        g = np.outer(v, n)                      # velocity gradient of a mode v exp(i k n.x)
         s_on, s_off = _run(prm, mat, g, s6, h6)[2], _run(off, mat, g, s6, h6)[2]
-        diff = (s_on - s_off)[0]
-        nd = math.sqrt(float(np.sum(diff[:3] ** 2) + 2 * np.sum(diff[3:] ** 2)))
-        d = 0.5 * (g + g.T)
-        worst = max(worst, nd / (rho * np.linalg.norm(d)))
+        d6 = (s_on - s_off)[0]
+        sd = np.array([[d6[0], d6[5], d6[4]], [d6[5], d6[1], d6[3]], [d6[4], d6[3], d6[2]]])
+        worst = max(worst, float(v @ sd @ n) / rho)
     assert worst <= nu * (1 + 1e-9)
-    assert worst > 0.3 * nu          # and is not loose by more than ~3x
+    assert worst > 0.5 * nu          # and is not loose by more than 2x
+
+
+def test_low_passed_damping_is_a_maxwell_element():
+    """igs_damping_cutoff f_c: the state sdamp enters the total stress and relaxes towards the
+    instantaneous sigma_d with tau = 1 / (2 pi f_c); the wave-speed bound gains the spring share."""
+    from mpigran.materials.params import I_IGS_DAMP_TAU
+    from mpigran.materials.unified import p_wave_speed_bound
+    mat, t, lg, s6, h6 = _state(0.0)
+    inst = pack(mat)
+    filt = pack(_mat(f"material.igs_damping={BETA}", "material.igs_m_R=2.0", "material.igs_damping_cutoff=100"))
+    tau = 1.0 / (2.0 * math.pi * 100.0)
+    assert filt[I_IGS_DAMP_TAU] == pytest.approx(tau, rel=1e-15)
+    off = inst.copy()
+    off[I_IGS_DAMP] = 0.0
+    sigma_d = _run(inst, mat, lg, s6, h6)[2] - _run(off, mat, lg, s6, h6)[2]
+    sd = np.array([[3.0, -1.0, 0.5, 0.0, 2.0, 0.0]])          # some damper state (Pa)
+    ds, dh, s_f, dsd = _run(filt, mat, lg, s6, h6, sd)
+    s_off = _run(off, mat, lg, s6, h6)[2]
+    assert np.allclose(s_f - s_off, sd, atol=1e-12 * np.abs(s_off).max())   # the state, not sigma_d
+    assert np.allclose(dsd, (sigma_d - sd) / tau, rtol=1e-9, atol=1e-9 * np.abs(sd).max() / tau)
+    rho = np.array([mat["rho_s"] / 1.87])
+    c_inst, c_filt = p_wave_speed_bound(s6, rho, inst), p_wave_speed_bound(s6, rho, filt)
+    assert c_filt == pytest.approx(c_inst * math.sqrt(1.0 + BETA / tau), rel=1e-12)
