@@ -22,7 +22,7 @@ def _mat(*sets):
 
 
 def _state(rho_igs):
-    mat = _mat(f"material.igs_damping={BETA}", "material.igs_m_R=2.0")
+    mat = _mat(f"material.igs_damping={BETA}", "material.igs_m_R=2.0", "material.igs_damping_cutoff=0")
     t = np.array([[-300.0, 0.0, 20.0], [0.0, -150.0, 0.0], [20.0, 0.0, -150.0]])
     lg = np.array([[1e-3, 0.0, 4e-3], [0.0, 0.0, 0.0], [-1e-3, 0.0, -2e-3]])   # stretch + shear + spin
     h = np.diag([1.0, 0.0, -1.0]) / math.sqrt(2.0) * rho_igs * mat["igs_R"]
@@ -70,8 +70,9 @@ def test_no_damping_once_mobilised_and_bitwise_off():
     off = prm.copy()
     off[I_IGS_DAMP] = 0.0
     assert np.array_equal(_run(prm, mat, lg, s6, h6)[2], _run(off, mat, lg, s6, h6)[2])
-    # the key at its default packs 0: the jobs without it run the old arithmetic
-    assert pack(_mat())[I_IGS_DAMP] == 0.0
+    # the key at its default packs 0: the jobs without it (the incline) run the old arithmetic
+    incline = load_job(os.path.join(ROOT, "jobs", "incline_27_5.toml"), [])["material"]
+    assert incline["intergranular_strain"] and pack(incline)[I_IGS_DAMP] == 0.0
 
 
 @pytest.mark.parametrize("rho_igs", [0.0, 0.5])
