@@ -51,7 +51,7 @@ def local_dt(p, scene, num, material):
     nu = material.viscosity(p)
     if nu > 0:
         cand["viscosity"] = num["visc_C"] * h * h / nu
-    tau = getattr(material, "relaxation_time", lambda: inf)()
+    tau = material.relaxation_time()
     if tau < inf:
         cand["damping_filter"] = tau      # the low-passed damping's relaxation, explicit (dt < 2 tau)
     rule = min(cand, key=cand.get)

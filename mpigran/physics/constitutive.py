@@ -38,6 +38,9 @@ class ElasticMaterial:
     def stiffness_rate(self, p):
         return 0.0
 
+    def relaxation_time(self):
+        return math.inf
+
     def viscosity(self, p):
         return 0.0
 
