@@ -35,8 +35,9 @@ viscous stress of the elastic tangent,
 
 the standard Rayleigh damping of dynamic soil analyses, faded out as the intergranular strain
 mobilises: in monotonic flow rho -> 1 and sigma_d -> 0, so steady and slow flow keep eq. 3.
-It is not integrated (an instantaneous stress, like sigma_v) and takes no spin, so a rigid
-rotation is not damped.
+It takes no spin, so a rigid rotation is not damped. As is it is an instantaneous stress, like
+sigma_v (time-step bound: ``damping_viscosity``); with ``igs_damping_cutoff`` it is low-passed
+(materials/unified.constitutive_update_igs: a Maxwell element, the evolved field sdamp).
 """
 import math
 
@@ -109,24 +110,29 @@ def igs_rate(t33, l33, e, prm, h33, out_t, out_h):
 
 
 @njit(cache=True, fastmath=False)
+def voigt_norm(a):
+    """|a| of a symmetric tensor in Voigt form [6] (off-diagonals counted twice)."""
+    s = 0.0
+    for k in range(3):
+        s += a[k] * a[k]
+    for k in range(3, 6):
+        s += 2.0 * a[k] * a[k]
+    return math.sqrt(s)
+
+
+@njit(cache=True, fastmath=False)
 def clip_intergranular(igs, r_max):
     """|delta| <= R after an explicit step (the exact flow keeps it there; a finite step may
     overshoot by O(dt)). igs [n, 6] Voigt; returns the number of rows clipped."""
     n_clip = 0
     for p in range(igs.shape[0]):
-        s = 0.0
-        for k in range(3):
-            s += igs[p, k] * igs[p, k]
-        for k in range(3, 6):
-            s += 2.0 * igs[p, k] * igs[p, k]
-        nrm = math.sqrt(s)
+        nrm = voigt_norm(igs[p])
         if nrm > r_max:
             f = r_max / nrm
             for k in range(6):
                 igs[p, k] *= f
             n_clip += 1
     return n_clip
-
 
 
 @njit(cache=True, fastmath=False)
@@ -180,11 +186,6 @@ def damping_viscosity(sigma_h, igs, rho, prm):
             continue
         g = max(abs(t[0]) + abs(t[5]) + abs(t[4]),
                 max(abs(t[1]) + abs(t[5]) + abs(t[3]), abs(t[2]) + abs(t[4]) + abs(t[3])))
-        s = 0.0
-        for q in range(3):
-            s += igs[p, q] * igs[p, q]
-        for q in range(3, 6):
-            s += 2.0 * igs[p, q] * igs[p, q]
-        r = min(math.sqrt(s) / prm[I_IGS_R], 1.0)
+        r = min(voigt_norm(igs[p]) / prm[I_IGS_R], 1.0)
         m = max(m, k * (1.0 - r ** prm[I_IGS_CHI]) * (c1 * (-tr_t) + c2 * g * g / (-tr_t)) / rho[p])
     return m
