@@ -30,6 +30,12 @@ def setup_scene(job):
         scene = importlib.import_module(SCENES[kind]).setup(job)
     except (ValueError, NotImplementedError) as exc:
         raise SceneError(str(exc)) from None
+    return add_state_fields(scene, job)
+
+
+def add_state_fields(scene, job):
+    """The per-particle state the job's material and numerics add to a scene's own fields (a
+    scene built outside ``setup_scene``, as the tests' block scene, calls this too)."""
     if scene.material == "granular" and job["material"]["intergranular_strain"]:
         # one more evolved state per particle (materials/intergranular.py), zero at the start
         scene.fields = [*scene.fields, "igs", "digs", "igs0"]

@@ -25,6 +25,7 @@ from mpigran.domain import Domain
 from mpigran.particles import GRANULAR, WALL
 from mpigran.physics.wall_motion import WallMotion
 from mpigran.physics.walls import wall_body
+from mpigran.scenes import add_state_fields
 from mpigran.scenes.base import Scene
 from mpigran.scenes.granular import EVOLVED, FIELDS, NEEDS, bulk_density, geostatic_stress, particles
 from mpigran.scenes.segments import Segments, lattice
@@ -119,10 +120,7 @@ def run_block(d, path, monkeypatch, theta_deg, layers, read=True, **geom):
 
     def setup(job):
         scene = block_scene(job, theta_deg, layers, **geom)
-        if job["material"]["intergranular_strain"]:      # as mpigran.scenes.setup_scene does
-            scene.fields = [*scene.fields, "igs", "digs", "igs0"]
-            scene.evolved = [*scene.evolved, "igs"]
-        return scene
+        return add_state_fields(scene, job)      # as mpigran.scenes.setup_scene does
     monkeypatch.setattr(simulation, "setup_scene", setup)
     s = run_serial(d, path, name="block")
     return s, (read_history(path) if read else None)
@@ -137,10 +135,7 @@ def run_restarted(d, path, monkeypatch, theta_deg, layers, steps, **geom):
 
     def setup(job):
         scene = block_scene(job, theta_deg, layers, **geom)
-        if job["material"]["intergranular_strain"]:
-            scene.fields = [*scene.fields, "igs", "digs", "igs0"]
-            scene.evolved = [*scene.evolved, "igs"]
-        return scene
+        return add_state_fields(scene, job)      # as mpigran.scenes.setup_scene does
     monkeypatch.setattr(simulation, "setup_scene", setup)
     for n, restart in ((steps // 2, None), (steps, os.path.join(path, "checkpoints"))):
         dd = {k: dict(v) for k, v in d.items()}
