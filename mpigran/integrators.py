@@ -28,6 +28,7 @@ EVOLVED = {
     "sigma_h": ("dsigma_h", "sigma_h0"),
     "igs": ("digs", "igs0"),          # intergranular strain, when the material has it
     "sdamp": ("dsdamp", "sdamp0"),    # low-passed small-strain damping stress (igs_damping_cutoff)
+    "wall_xi": ("dwall_xi", "wall_xi0"),  # stick displacement of Coulomb wall rows (wall_stick_stiffness)
 }
 
 

@@ -113,6 +113,9 @@ SCENE_KEYS = {
                              help="3-D: channel width along y (method/scenes.md §9)"),
         "side_walls": Key("str", "periodic", choices=("periodic", "walls"), dim3=True,
                           help="3-D: the channel's sides: periodic (plane strain) or no-slip walls"),
+        "floor_friction": Key("float", None, "", "[0, inf)",
+                              help="Coulomb friction coefficient of the floor (docs/walls.md §3); "
+                                   "omitted: the no-slip dummy wall"),
     },
     "drum": {
         "radius": Key("float", 0.144, "m", "(0, inf)", help="drum inner radius"),
@@ -301,6 +304,10 @@ SECTIONS = {
                                "docs/rest_state.md §3): none = the Shepard average of the material's; "
                                "gravity = plus the gradient along the wall normal that the tangential "
                                "weight gives (exact for a layer on an incline; wrong at walls parallel to g)"),
+        "wall_stick_stiffness": Key("float", 0.0, "", "[0, 1]",
+                                    help="kappa of the static friction of Coulomb walls: where the material "
+                                         "sticks, a tangential spring k = kappa rho c^2 / h on its slip over "
+                                         "the wall row, capped by the cone (docs/walls.md §3.6); 0 = off"),
         "non_affine_walls": Key("bool", True,
                                 help="the non-affine Pi_ij also on wall-granular pairs; false: granular pairs "
                                      "only (docs/rest_state.md §3 measures both)"),

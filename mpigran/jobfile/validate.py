@@ -298,6 +298,11 @@ def _consistency(chk, job):
     if sc["kind"] == "collapse" and sc["floor_length"] < FLOOR_OVER_PILE * sc["pile_width"]:
         chk.fail("scene", "floor_length", f"{sc['floor_length']!r} m shorter than {FLOOR_OVER_PILE:g} x "
                                           f"pile_width = {FLOOR_OVER_PILE * sc['pile_width']:g} m")
+    if job["numerics"]["wall_stick_stiffness"] > 0.0 and not _frictional_walls(job):
+        chk.fail("numerics", "wall_stick_stiffness",
+                 f"{job['numerics']['wall_stick_stiffness']!r} needs a Coulomb wall: [scene] floor_friction "
+                 "(collapse) or a [[walls]] friction (geometry); the spring acts where such a wall sticks "
+                 "(docs/walls.md §3.6)")
     if mat["model"] == "hypoplastic_bagnold":
         if mat["e0"] < mat["e_min"]:
             chk.fail("material", "e0", f"e0 = {mat['e0']!r} below e_min = {mat['e_min']!r}")
@@ -431,3 +436,11 @@ def resolve(d, name, stem):
             assert not any(v is DERIVED for v in t.values()), f"unresolved derived key in [{s}]"
     job["_warnings"] = chk.warnings
     return job
+
+
+def _frictional_walls(job):
+    """True if the job declares a wall with a finite Coulomb coefficient."""
+    sc = job["scene"]
+    if sc["kind"] == "collapse":
+        return sc.get("floor_friction") is not None
+    return any(w.get("friction") is not None for w in job.get("walls") or [])

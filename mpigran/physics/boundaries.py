@@ -208,6 +208,14 @@ def _add_shear(s, k, n, d):
 
 
 @njit(cache=True, fastmath=False)
+def _drop_spring(xi, xi0, b):
+    """Row b has no stick spring (static friction): its displacement and saved copy zero."""
+    for a in range(xi.shape[1]):
+        xi[b, a] = 0.0
+        xi0[b, a] = 0.0
+
+
+@njit(cache=True, fastmath=False)
 def wall_velocity_friction(pi, pj, w, kind, x, v, m, n_owned, u, c, omega, nref, cth, sth, free,
                            h, align, vb, slip, vrel):
     """Dummy velocity of a Coulomb wall (docs/walls.md §3.2): no-slip where the material sticks,
@@ -303,7 +311,8 @@ def wall_velocity_friction(pi, pj, w, kind, x, v, m, n_owned, u, c, omega, nref,
 
 @njit(cache=True, fastmath=False)
 def wall_stress_friction(pi, pj, w, kind, x, v, m, rho, sigma, n_owned, g_minus_a, nref, cth, sth,
-                         mu, slip, vrel, h, c, alpha, beta, L, alpha_na, state, normals):
+                         mu, slip, vrel, h, c, alpha, beta, L, alpha_na, state, normals,
+                         kappa, xi, xi0, dxi):
     """Dummy stress of a Coulomb wall (docs/walls.md §3.3) -> number of slipping rows.
 
     sigma~_b is the no-slip kernel's extrapolation (``wall_stress``, same arithmetic, the
@@ -327,6 +336,15 @@ def wall_stress_friction(pi, pj, w, kind, x, v, m, rho, sigma, n_owned, g_minus_
     n_ref has. Writes sigma of owned WALL rows and state [n_owned, dim] = the slip velocity
     v~_t where the row slips and the material moves along s^, else 0 (read back as the
     slip state by ``wall_velocity_friction`` through v).
+
+    Static friction (kappa > 0, docs/walls.md §3.6): xi [row, dim] is the material's
+    tangential displacement over a sticking row, an evolved field (xi0 its start-of-step
+    copy, dxi its rate). The stick trial adds the spring n (x) d + d (x) n, d = k xi_t with
+    k = kappa rho_b c^2 / h (F_t changes by d (G_b . n)/rho_b^2, against xi); it is kept
+    if the trial force stays within the cone, and dxi = v~_t; else the row slips with
+    s^ = -F_t/|F_t| of the trial. A row that slips, is no-slip or has no granular
+    neighbour loses its spring: xi = xi0 = dxi = 0. With kappa = 0 these arrays are not
+    read (the stick is the no-slip wall's, bit for bit).
     """
     dim = x.shape[1]
     inv_h, fac = kernel_constants(h, dim)
@@ -386,14 +404,20 @@ def wall_stress_friction(pi, pj, w, kind, x, v, m, rho, sigma, n_owned, g_minus_
     d = np.empty(dim)
     gb = np.empty(dim)
     n_slip = 0
+    spring = kappa > 0.0
     for b in range(n_owned):
         if kind[b] != WALL:
             continue
         for a in range(dim):
             state[b, a] = 0.0
+        if spring:                        # the spring's rate; kept only by a row that sticks
+            for a in range(dim):
+                dxi[b, a] = 0.0
         if sw[b] <= 0.0:
             for q in range(6):
                 sigma[b, q] = 0.0
+            if spring:
+                _drop_spring(xi, xi0, b)
             continue
         inv = 1.0 / sw[b]
         for q in range(6):
@@ -424,19 +448,45 @@ def wall_stress_friction(pi, pj, w, kind, x, v, m, rho, sigma, n_owned, g_minus_
             vt += (vrel[b, a] - vn * nb[a]) ** 2
         ft = math.sqrt(ft)
         vt = math.sqrt(vt)
+        if spring and (slip[b] != 0 or not Gn < 0.0):
+            _drop_spring(xi, xi0, b)
         if slip[b] < 0:                   # a no-slip row (the velocity stage's alignment test)
             continue
-        if slip[b] != 0 and vt > 0.0:
+        trial = False
+        if spring and slip[b] == 0 and Gn < 0.0:
+            # the stick trial with the spring: F_t + k xi_t (G_b . n)/rho_b^2
+            kb = kappa * rho[b] * c * c / h
+            xn = 0.0
             for a in range(dim):
-                sh[a] = (vrel[b, a] - vn * nb[a]) / vt
-        elif (slip[b] != 0 or ft > mu * max(Fn, 0.0)) and ft > 0.0:
+                xn += xi[b, a] * nb[a]
+            ft2 = 0.0
             for a in range(dim):
-                sh[a] = -F[a] / ft
-        elif slip[b] != 0:                # free slip with F_t = 0 and v~_t = 0: nothing to change
-            n_slip += 1
-            continue
-        else:
-            continue                      # sticks: sigma~_b
+                d[a] = kb * (xi[b, a] - xn * nb[a])
+                sh[a] = F[a] + d[a] * Gn / rb2
+                ft2 += sh[a] * sh[a]
+            ft2 = math.sqrt(ft2)
+            if ft2 <= mu * max(Fn, 0.0):  # sticks, held by the spring
+                _add_shear(sigma, b, nb, d)
+                for a in range(dim):
+                    dxi[b, a] = vrel[b, a] - vn * nb[a]
+                continue
+            if ft2 > 0.0:                 # leaves the cone: slips the way the trial pushes,
+                trial = True              # s^ = -F_t/|F_t| of the trial (sh holds that F_t)
+                for a in range(dim):
+                    sh[a] = -sh[a] / ft2
+            _drop_spring(xi, xi0, b)
+        if not trial:                     # (a trial that left the cone has set s^)
+            if slip[b] != 0 and vt > 0.0:
+                for a in range(dim):
+                    sh[a] = (vrel[b, a] - vn * nb[a]) / vt
+            elif (slip[b] != 0 or ft > mu * max(Fn, 0.0)) and ft > 0.0:
+                for a in range(dim):
+                    sh[a] = -F[a] / ft
+            elif slip[b] != 0:            # free slip with F_t = 0 and v~_t = 0: nothing to change
+                n_slip += 1
+                continue
+            else:
+                continue                  # sticks: sigma~_b
         if not Gn < 0.0:                  # no granular neighbour in front of the wall plane
             continue
         sg = 0.0

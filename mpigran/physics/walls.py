@@ -44,6 +44,7 @@ NORMAL_TOL = 1e-6     # |n_wall| of a frictional wall particle must be 1 within 
 NORMAL_ALIGN = 0.5    # a frictional row slips only if its granular neighbours lie within 60 deg of
                       # its normal (-G_b . n >= 0.5 |G_b|, docs/walls.md §3.2); others are no-slip
 _NO_L = np.zeros((0, 3, 3))   # no non-affine viscosity (numerics.alpha_non_affine = 0)
+NO_SPRING = np.zeros((0, 1))      # no stick spring (numerics.wall_stick_stiffness = 0)
 
 
 @dataclass
@@ -147,6 +148,8 @@ class WallSet:
         self._normals = NO_NORMALS
         self._visc = (float(num.get("c", 0.0)), float(num.get("alpha_av", 0.0)),
                       float(num.get("beta_av", 0.0)), alpha_na)
+        # static friction: the stick spring of Coulomb rows (boundaries.wall_stress_friction, §3.5)
+        self.kappa = float(num.get("wall_stick_stiffness", 0.0)) if self.frictional else 0.0
         if self.frictional and numerics is None:
             raise ValueError("a frictional wall needs the job's numerics (wall_set(..., numerics))")
 
@@ -226,6 +229,11 @@ class WallSet:
         then pushed to the ghosts."""
         wi, wj, ww = self.pairs
         n_slip = 0
+        if self.kappa > 0.0:
+            xi, xi0, dxi = p.owned("wall_xi"), p.owned("wall_xi0"), p.owned("dwall_xi")
+            dxi[...] = 0.0                # granular rows and no-slip bodies: no spring
+        else:
+            xi = xi0 = dxi = NO_SPRING
         if self._shear and self._normals.shape[0] < p.n_owned:
             self._normals = np.zeros((p.n_owned + p.n_owned // 4 + 16, self.dim))   # [row, dim]
         for group, kind in zip(self.groups, self._kind):
@@ -244,7 +252,7 @@ class WallSet:
             n_slip += self._bnd.wall_stress_friction(
                 wi, wj, ww, kind, p.x, p.v, p.m, p.rho, p.sigma, p.n_owned, g_minus_a, p.n_wall,
                 math.cos(th), math.sin(th), group[0].friction, self._slip, self._vrel, self.h,
-                c, alpha, beta, L, alpha_na, self._state, normals)
+                c, alpha, beta, L, alpha_na, self._state, normals, self.kappa, xi, xi0, dxi)
         self.n_slipping = n_slip
         t0 = self.timers.add("walls", t0)
         self.halo.refresh(p, ["sigma"])

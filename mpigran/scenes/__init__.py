@@ -44,6 +44,10 @@ def add_state_fields(scene, job):
             # the damping stress low-passed: a Maxwell element (materials/intergranular.py)
             scene.fields = [*scene.fields, "sdamp", "dsdamp", "sdamp0"]
             scene.evolved = [*scene.evolved, "sdamp"]
+    if job["numerics"]["wall_stick_stiffness"] > 0.0 and any(w.frictional for w in scene.walls):
+        # the static friction's spring on Coulomb wall rows (physics/boundaries.py, docs/walls.md §3.6)
+        scene.fields = [*scene.fields, "wall_xi", "dwall_xi", "wall_xi0"]
+        scene.evolved = [*scene.evolved, "wall_xi"]
     if scene.material == "granular" and scene.momentum and job["numerics"]["delta_stress"] > 0.0:
         # the stress diffusion's gradient and its flag, ghosts included (physics/stress_diffusion.py)
         scene.fields = [*scene.fields, "grad_sigma_h", "sdiff_ok"]

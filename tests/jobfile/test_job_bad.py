@@ -25,6 +25,7 @@ EXPECT = {
     "p_seed_p_tol": ("[material] key 'p_seed'", "3*p_seed = 0.9 Pa <= p_tol = 1 Pa"),
     "rankine_without_phi": ("[material] key 'tension_cutoff'", "needs the friction angle", "phi_deg"),
     "igs_damping_without_igs": ("[material] key 'igs_damping'", "needs intergranular_strain = true"),
+    "stick_without_friction": ("[numerics] key 'wall_stick_stiffness'", "needs a Coulomb wall"),
     "unknown_output_field": ("[output] key 'fields'", "'stress' is not one of"),
     "missing_required": ("[scene] key 'theta_deg'", "missing required key"),
     "missing_kind": ("[scene] key 'kind'", "missing required key"),

@@ -41,6 +41,8 @@ def job_dict(t_end, dt_out=None, material=None, numerics=None):
     d = {k: dict(v) for k, v in d.items()}
     d["material"].update(material or {})
     d["numerics"].update(numerics or {})
+    if d["numerics"].get("wall_stick_stiffness", 0.0) > 0.0:
+        d["scene"]["floor_friction"] = 1.0     # the validator's check only: block_scene builds the walls
     d["time"] = {"t_end": t_end}
     d["output"] = {"interval": dt_out or t_end}
     return d
@@ -163,12 +165,16 @@ def slope(t, u, t0, t1):
     return float(np.polyfit(t[sel], u[sel], 1)[0])
 
 
-if __name__ == "__main__":     # under mpirun (test_wall_friction's rank check): OUT THETA STEPS
+if __name__ == "__main__":
+    # under mpirun (the rank checks of test_wall_friction, test_static_friction):
+    # OUT THETA STEPS [KAPPA MU NZ]: one layer on a floor of friction MU (0.2), the stick spring KAPPA (0)
     import pytest
     out, theta, steps = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
-    d = job_dict(1.0, 1.0, material={"preset": "table4", "e0": 0.8966})
+    kappa, mu, nz = (float(sys.argv[4]), float(sys.argv[5]), int(sys.argv[6])) if len(sys.argv) > 6 else (0.0, 0.2, 5)
+    d = job_dict(1.0, 1.0, material={"preset": "table4", "e0": 0.8966},
+                 numerics={"wall_stick_stiffness": kappa} if kappa > 0 else None)
     d["time"]["max_steps"] = steps
     mp = pytest.MonkeyPatch()
     # one layer, 12 columns: its x extent is the longest, so the RCB cut crosses the layer
     # and the floor (wall-granular pairs across ranks, ghosts of both)
-    run_block(d, out, mp, theta, [("mu02", 0.2, None)], read=False, nx=12)
+    run_block(d, out, mp, theta, [("mu02" if kappa == 0 else "L", mu, None)], read=False, nx=12, nz=nz)

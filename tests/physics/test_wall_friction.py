@@ -22,7 +22,7 @@ from mpigran.particles import GRANULAR, WALL
 from mpigran.physics import boundaries as bnd
 from mpigran.physics.pairs import momentum, pair_kernel
 from mpigran.physics.wall_motion import WallMotion
-from mpigran.physics.walls import WallBody, WallSet
+from mpigran.physics.walls import NO_SPRING, WallBody, WallSet
 from mpigran.physics.wall_traction import NO_NORMALS
 
 import _block_scene as B
@@ -193,7 +193,7 @@ def test_stick_is_the_no_slip_arithmetic(dim):
     bnd.wall_stress(wi, wj, ww, kind, x, rho, s_ns, n, gma, NO_NORMALS)
     st = np.full((n, dim), 7.0)
     k = bnd.wall_stress_friction(wi, wj, ww, kind, x, v_fr, m, rho, s_fr, n, gma, nref, 1.0, 0.0, 1e9, slip,
-                                 vrel, H, 40.0, 0.1, 0.0, L, 0.5, st, NO_NORMALS)
+                                 vrel, H, 40.0, 0.1, 0.0, L, 0.5, st, NO_NORMALS, 0.0, NO_SPRING, NO_SPRING, NO_SPRING)
     assert k == 0 and np.array_equal(s_ns, s_fr, equal_nan=True)
     assert np.all(st[kind == WALL] == 0.0)
 
@@ -247,7 +247,7 @@ def test_slipping_wall_force_lies_on_the_coulomb_cone(dim, alpha):
     m, rho = np.full(n, RHO * DX ** dim), np.full(n, RHO)
     st = np.zeros((n, dim))
     k = bnd.wall_stress_friction(wi, wj, ww, kind, x, v, m, rho, sig, n, gma, nref, ca, sa, mu, slip, vrel,
-                                 H, 40.0, 0.1, 0.05, L, 0.5, st, NO_NORMALS)
+                                 H, 40.0, 0.1, 0.05, L, 0.5, st, NO_NORMALS, 0.0, NO_SPRING, NO_SPRING, NO_SPRING)
     assert k == wb.sum() > 0
     g = kind == GRANULAR
     nrm = rotate(np.eye(dim)[-1:], alpha)[0]
