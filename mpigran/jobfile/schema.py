@@ -139,6 +139,9 @@ SCENE_KEYS = {
         "radius": Key("float", 0.05, "m", "(0, inf)", help="column radius r0 (method/scenes.md §7); 3-D only"),
         "height": Key("float", 0.05, "m", "(0, inf)", help="column height h0 (aspect ratio a = h0 / r0)"),
         "floor_radius": Key("float", 0.2, "m", "(0, inf)", help="radius of the floor disc (> the run-out)"),
+        "floor_friction": Key("float", None, "", "[0, inf)",
+                              help="Coulomb friction coefficient of the floor (docs/walls.md §3); "
+                                   "omitted: the no-slip dummy wall"),
         "settle_time": Key("float", 0.1, "s", "[0, inf)", help="settling time inside the cylinder before release"),
         "K0": Key("float", DERIVED, "", "(0, 2]",
                   help="geostatic stress ratio; omitted: 1 - sin(phi) from [material] phi_deg"),

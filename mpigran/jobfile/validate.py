@@ -298,11 +298,6 @@ def _consistency(chk, job):
     if sc["kind"] == "collapse" and sc["floor_length"] < FLOOR_OVER_PILE * sc["pile_width"]:
         chk.fail("scene", "floor_length", f"{sc['floor_length']!r} m shorter than {FLOOR_OVER_PILE:g} x "
                                           f"pile_width = {FLOOR_OVER_PILE * sc['pile_width']:g} m")
-    if job["numerics"]["wall_stick_stiffness"] > 0.0 and not _frictional_walls(job):
-        chk.fail("numerics", "wall_stick_stiffness",
-                 f"{job['numerics']['wall_stick_stiffness']!r} needs a Coulomb wall: [scene] floor_friction "
-                 "(collapse) or a [[walls]] friction (geometry); the spring acts where such a wall sticks "
-                 "(docs/walls.md §3.6)")
     if mat["model"] == "hypoplastic_bagnold":
         if mat["e0"] < mat["e_min"]:
             chk.fail("material", "e0", f"e0 = {mat['e0']!r} below e_min = {mat['e_min']!r}")
@@ -427,6 +422,11 @@ def resolve(d, name, stem):
     # Interval check needs t_end; resolve derived output keys first.
     _derive(chk, job, stem)
     _consistency(chk, job)
+    if job["numerics"]["wall_stick_stiffness"] > 0.0 and not _frictional_walls(job, lists):
+        chk.fail("numerics", "wall_stick_stiffness",
+                 f"{job['numerics']['wall_stick_stiffness']!r} needs a Coulomb wall: [scene] floor_friction "
+                 "(collapse, axisymmetric_collapse) or a [[walls]] friction (geometry); the spring acts where such a wall sticks "
+                 "(docs/walls.md §3.6)")
     job = {s: job[s] for s in SECTION_ORDER}
     if lists:
         _derive_lists(chk, job, lists)
@@ -438,9 +438,9 @@ def resolve(d, name, stem):
     return job
 
 
-def _frictional_walls(job):
+def _frictional_walls(job, lists):
     """True if the job declares a wall with a finite Coulomb coefficient."""
     sc = job["scene"]
-    if sc["kind"] == "collapse":
+    if sc["kind"] in ("collapse", "axisymmetric_collapse"):
         return sc.get("floor_friction") is not None
-    return any(w.get("friction") is not None for w in job.get("walls") or [])
+    return any(w.get("friction") is not None for w in (lists or {}).get("walls") or [])

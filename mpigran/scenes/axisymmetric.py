@@ -37,12 +37,13 @@ def ring_counts(r_in, n_rings, dx):
     return r, n
 
 
-def ring_stack(r_in, n_rings, z0, n_layers, dx, kind, rho, p_stress=None):
+def ring_stack(r_in, n_rings, z0, n_layers, dx, kind, rho, p_stress=None, normal=None):
     """(count, make) of a stack of ``n_layers`` ring layers from z0 (bottom face) up.
 
     Local index -> (layer, position in the layer); the position falls in ring k
     where the cumulative ring counts pass it (a searchsorted over n_rings values).
-    ``p_stress(x) -> sigma_h [n, 6]`` gives the granular initial stress.
+    ``p_stress(x) -> sigma_h [n, 6]`` gives the granular initial stress; ``normal``
+    ([3] or False) adds the field n_wall (that vector, False: zero), for a Coulomb floor.
     """
     r, n = ring_counts(r_in, n_rings, dx)
     start = np.concatenate(([0], np.cumsum(n)))        # [ring + 1] first index of each ring in a layer
@@ -57,13 +58,15 @@ def ring_stack(r_in, n_rings, z0, n_layers, dx, kind, rho, p_stress=None):
         x = np.stack([r[k] * np.cos(ang), r[k] * np.sin(ang), z0 + (layer + 0.5) * dx], axis=1)
         d = particles(x, kind, rho, dx, 3, None if p_stress is None else p_stress(x))
         d["m"][:] = rho * cell[k]
+        if normal is not None:
+            d["n_wall"] = np.zeros_like(x) if normal is False else np.broadcast_to(normal, x.shape).copy()
         return d
     return per_layer * int(n_layers), make
 
 
 def setup(job):
     from ..physics.wall_motion import WallMotion
-    from ..physics.walls import wall_body
+    from ..physics.walls import FRICTION_FIELDS, wall_body
     sc, mat = job["scene"], job["material"]
     dim, dx, h, nw = prologue(sc)
     if dim != 3:      # jobfile/validate.py refuses it first; a scene built from a dict must not pass
@@ -80,21 +83,27 @@ def setup(job):
     def stress(x):
         return geostatic_stress(h0 - vertical(x), rho, g, K0, mat["p_seed"])
 
+    mu_floor = sc["floor_friction"]    # None: the no-slip dummy floor
+    off = None if mu_floor is None else False            # n_wall on every segment, zero off the floor
     segs = Segments()
-    segs.add("granular", *ring_stack(0.0, nr, 0.0, nz, dx, GRANULAR, rho, stress))
-    segs.add("floor", *ring_stack(0.0, nf, -nw * dx, nw, dx, WALL, rho))
-    segs.add("cylinder", *ring_stack(r0, nw, 0.0, nh, dx, WALL, rho))
+    segs.add("granular", *ring_stack(0.0, nr, 0.0, nz, dx, GRANULAR, rho, stress, normal=off))
+    segs.add("floor", *ring_stack(0.0, nf, -nw * dx, nw, dx, WALL, rho,
+                                  normal=None if mu_floor is None else np.array([0.0, 0.0, 1.0])))
+    segs.add("cylinder", *ring_stack(r0, nw, 0.0, nh, dx, WALL, rho, normal=off))
 
     ext = Rf + nw * dx + 1e-9                          # the floor's outer edge (+ round-off)
     domain = Domain((-ext, -ext, -nw * dx - 1e-9), (ext, ext, lift + nh * dx + nw * dx), (False,) * 3)
     fixed = WallMotion(kind="fixed", velocity=np.zeros(dim), center=np.zeros(dim), omega=0.0,
                        ramp_time=0.0, start_time=0.0)
-    walls = [wall_body(name, segs.id_range(name), fixed, dx, g, h0) for name in ("floor", "cylinder")]
+    walls = [wall_body(name, segs.id_range(name), fixed, dx, g, h0,
+                       mu_floor if name == "floor" and mu_floor is not None else math.inf)
+             for name in ("floor", "cylinder")]
     (lo, hi), fl, cy = (segs.id_range(name) for name in ("granular", "floor", "cylinder"))
     return Scene(
         name="axisymmetric_collapse", dim=dim, domain=domain, n_global=segs.n, h=h, dx=dx,
         recorder=motion_recorder(job=job, t_start=-sc["settle_time"]),   # + the analysis's per-state figures
-        fields=FIELDS, evolved=EVOLVED, generate=segs.generate, material="granular",
+        fields=FIELDS + (list(FRICTION_FIELDS) if mu_floor is not None else []), evolved=EVOLVED,
+        generate=segs.generate, material="granular",
         momentum=True, gravity=np.array([0.0, 0.0, -g]), walls=walls,
         t_start=-sc["settle_time"], events=[(0.0, park_wall("cylinder", 2, lift))],   # t = 0: the cylinder lifted clear
         postprocess=_postprocess, needs_fields=NEEDS + ("L",),

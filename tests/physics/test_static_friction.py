@@ -98,8 +98,8 @@ def test_restart_continues_the_spring(tmp_path):
 
 def test_collapse_floor_friction_builds_a_coulomb_floor():
     """[scene] floor_friction makes the collapse's floor a Coulomb body with n_wall = +z on its
-    rows (zero elsewhere) and, with the spring, the evolved wall_xi; without it the scene has
-    neither (the no-slip floor, nothing allocated)."""
+    rows (zero elsewhere) and, with the spring, the evolved wall_xi; without the two keys the
+    scene has neither (the no-slip floor, nothing allocated)."""
     from mpigran.jobfile import load_job
     from mpigran.particles import WALL
     from mpigran.scenes import setup_scene
@@ -114,8 +114,30 @@ def test_collapse_floor_friction_builds_a_coulomb_floor():
     assert np.all(d["kind"][on] == WALL)
     assert np.array_equal(d["n_wall"][on], np.tile([0.0, 1.0], (on.sum(), 1)))
     assert np.all(d["n_wall"][~on] == 0.0)
-    plain = setup_scene(load_job(quick))
+    import tomllib
+    from mpigran.jobfile import resolve_dict
+    with open(quick, "rb") as fh:
+        d = tomllib.load(fh)
+    del d["scene"]["floor_friction"], d["numerics"]["wall_stick_stiffness"]
+    plain = setup_scene(resolve_dict(d, name="plain"))
     assert "wall_xi" not in plain.evolved and "n_wall" not in plain.fields
+    assert not any(w.frictional for w in plain.walls)
+
+
+def test_axisymmetric_floor_friction_builds_a_coulomb_floor():
+    """The axisymmetric column's floor takes the same key: n_wall = +z on the floor's rows,
+    zero on the column and the cylinder, the floor alone frictional."""
+    from mpigran.jobfile import load_job
+    from mpigran.scenes import setup_scene
+    quick = os.path.join(B.ROOT, "jobs", "collapse3d_axisymmetric_quick.toml")
+    sc = setup_scene(load_job(quick))
+    assert "wall_xi" in sc.evolved          # the committed job has the floor keys
+    floor = [w for w in sc.walls if w.name == "floor"][0]
+    assert floor.friction == 1.0 and all(not w.frictional for w in sc.walls if w.name != "floor")
+    d = sc.generate(0, sc.n_global)
+    on = floor.holds(np.arange(sc.n_global))
+    assert np.array_equal(d["n_wall"][on], np.tile([0.0, 0.0, 1.0], (on.sum(), 1)))
+    assert np.all(d["n_wall"][~on] == 0.0)
 
 
 @pytest.mark.mpi
