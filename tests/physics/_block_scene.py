@@ -40,8 +40,9 @@ def job_dict(t_end, dt_out=None, material=None, numerics=None):
         d = tomllib.load(fh)
     d = {k: dict(v) for k, v in d.items()}
     d["material"].update(material or {})
+    d["numerics"]["wall_stick_stiffness"] = 0.0    # the quick job's floor spring: only where asked for
     d["numerics"].update(numerics or {})
-    if d["numerics"].get("wall_stick_stiffness", 0.0) > 0.0:
+    if d["numerics"]["wall_stick_stiffness"] > 0.0:
         d["scene"]["floor_friction"] = 1.0     # the validator's check only: block_scene builds the walls
     d["time"] = {"t_end": t_end}
     d["output"] = {"interval": dt_out or t_end}
