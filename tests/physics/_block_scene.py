@@ -147,6 +147,30 @@ def run_restarted(d, path, monkeypatch, theta_deg, layers, steps, **geom):
         run_job(resolve_dict(dd, name="block"), restart=restart, quiet=True)
 
 
+def rank_difference(tmp_path, args, steps, fields=("x", "v", "rho", "sigma")):
+    """Run this module under mpirun at 1 and 2 ranks (``args``: THETA STEPS [KAPPA MU NZ], see
+    ``__main__``) and return {field: max |2 ranks - 1| / max |1 rank|} by id at the last snapshot."""
+    import subprocess
+    from helpers import PY, by_id
+    from mpigran.launch import mpirun_command
+    import mpigran
+    snaps = {}
+    for n in (1, 2):
+        out = tmp_path / f"n{n}"
+        cmd = mpirun_command(n) + [PY, __file__, str(out), *map(str, args)]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.path.join(ROOT, "tests")]))
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=ROOT)
+        assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+        snaps[n] = mpigran.open_run(str(out))[-1]
+    assert snaps[1].attrs["step"] == snaps[2].attrs["step"] == steps
+    rel = {}
+    for f in fields:
+        a, b = by_id(snaps[1], f)[0], by_id(snaps[2], f)[0]
+        rel[f] = float(np.abs(a - b).max() / np.abs(a).max())
+        print(f"field {f}: 2 ranks vs 1, max rel diff {rel[f]:.2e}")
+    return rel
+
+
 def read_history(path):
     with open(os.path.join(path, "history.csv")) as fh:
         return {k: np.array(v) for k, v in _columns(csv.DictReader(fh)).items()}

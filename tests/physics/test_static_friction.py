@@ -6,7 +6,6 @@ tangential force is only the material's own shear and the pair viscosity. The sc
 block layers of tests/physics/_block_scene.py (Table 4 sand, dx 0.01 m, on mu_w = 0.7 floors)."""
 import math
 import os
-import subprocess
 
 import h5py
 import numpy as np
@@ -34,6 +33,15 @@ def _run(tmp_path, name, theta, nz, kappa, mu=0.7, t_end=T_END):
     return t, u, disp
 
 
+def _acceleration_error(t, u, theta, mu):
+    """Relative error of the mean velocity's slope (0.05 s to the end) against g (sin - mu cos)."""
+    a = B.slope(t, u, 0.05, T_END)
+    th = math.radians(theta)
+    an = G * (math.sin(th) - mu * math.cos(th))
+    print(f"a = {a:.5f} m/s^2, analytic {an:.5f} ({a / an - 1:+.2e})")
+    return a / an - 1
+
+
 def test_thin_layer_is_held_below_the_cone(tmp_path):
     """One particle row at 20 deg on mu_w = 0.7 (tan 20 = 0.36): with the spring it stops within
     the first 0.05 s, 7e-7 m from where it started (measured), and stays: displacement < 1e-3 dx,
@@ -55,22 +63,14 @@ def test_thin_layer_slides_at_the_coulomb_acceleration(tmp_path):
     (fit 0.05-0.25 s). Without the spring the same row came out 22 % fast: its rows flipped
     between the no-slip stick, which did not hold it, and the slip."""
     t, u, _ = _run(tmp_path, "slide", 40.0, 1, KAPPA)
-    a = B.slope(t, u, 0.05, T_END)
-    th = math.radians(40.0)
-    an = G * (math.sin(th) - 0.7 * math.cos(th))
-    print(f"a = {a:.5f} m/s^2, analytic {an:.5f} ({a / an - 1:+.2e})")
-    assert abs(a / an - 1) < 5e-3
+    assert abs(_acceleration_error(t, u, 40.0, 0.7)) < 5e-3
 
 
 def test_sliding_layer_unchanged_by_the_spring(tmp_path):
     """A 5-row layer sliding at 25 deg on mu_w = 0.2: the spring acts on sticking rows only,
     so the acceleration stays g (sin - mu cos) within the sliding tests' 0.5 % (measured -4.9e-4)."""
     t, u, _ = _run(tmp_path, "mu02", 25.0, 5, KAPPA, mu=0.2)
-    a = B.slope(t, u, 0.05, T_END)
-    th = math.radians(25.0)
-    an = G * (math.sin(th) - 0.2 * math.cos(th))
-    print(f"a = {a:.5f} m/s^2, analytic {an:.5f} ({a / an - 1:+.2e})")
-    assert abs(a / an - 1) < 5e-3
+    assert abs(_acceleration_error(t, u, 25.0, 0.2)) < 5e-3
 
 
 def test_restart_continues_the_spring(tmp_path):
@@ -144,20 +144,6 @@ def test_axisymmetric_floor_friction_builds_a_coulomb_floor():
 def test_held_row_rank_invariant(tmp_path):
     """The held row (20 deg, mu_w 0.7, the spring) over 12 columns, 200 steps at 1 and 2 ranks,
     the cut across the row and its floor: the same particles by id within 1e-10 of each field's
-    largest value (wall_xi: of its largest)."""
-    from helpers import PY, by_id
-    from mpigran.launch import mpirun_command
-    snaps = {}
-    for n in (1, 2):
-        out = tmp_path / f"n{n}"
-        cmd = mpirun_command(n) + [PY, B.__file__, str(out), "20", "200", str(KAPPA), "0.7", "1"]
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([B.ROOT, os.path.join(B.ROOT, "tests")]))
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=B.ROOT)
-        assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-        snaps[n] = mpigran.open_run(str(out))[-1]
-    assert snaps[1].attrs["step"] == snaps[2].attrs["step"] == 200
-    for f in ("x", "v", "rho", "sigma"):
-        a, b = by_id(snaps[1], f)[0], by_id(snaps[2], f)[0]
-        rel = np.abs(a - b).max() / np.abs(a).max()
-        print(f"field {f}: 2 ranks vs 1, max rel diff {rel:.2e}")
-        assert rel <= 1e-10, (f, rel)
+    largest value."""
+    rel = B.rank_difference(tmp_path, (20, 200, KAPPA, 0.7, 1), 200)
+    assert max(rel.values()) <= 1e-10, rel

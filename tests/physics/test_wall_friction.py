@@ -9,9 +9,6 @@ under gravity tilted by theta: the measured acceleration against g (sin theta - 
 a stuck layer, no-slip unchanged, a body with a table motion, and 1 vs 2 ranks by id.
 """
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -481,19 +478,5 @@ def test_sliding_layer_rank_invariant(tmp_path):
     """theta 25 deg, a layer on mu_w = 0.2, 200 steps (0.1 s, sliding from ~0.005 s) at 1 and 2
     ranks, the cut across the layer and the floor: the same particles by id within 1e-10 of
     each field's largest value."""
-    from helpers import PY, by_id
-    from mpigran.launch import mpirun_command
-    snaps = {}
-    for n in (1, 2):
-        out = tmp_path / f"n{n}"
-        cmd = mpirun_command(n) + [PY, B.__file__, str(out), "25", "200"]
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([B.ROOT, os.path.join(B.ROOT, "tests")]))
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=B.ROOT)
-        assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-        snaps[n] = mpigran.open_run(str(out))[-1]
-    assert snaps[1].attrs["step"] == snaps[2].attrs["step"] == 200
-    for f in ("x", "v", "rho", "sigma"):
-        a, b = by_id(snaps[1], f)[0], by_id(snaps[2], f)[0]
-        rel = np.abs(a - b).max() / np.abs(a).max()
-        print(f"field {f}: 2 ranks vs 1, max rel diff {rel:.2e}")
-        assert rel <= 1e-10, (f, rel)
+    rel = B.rank_difference(tmp_path, (25, 200), 200)
+    assert max(rel.values()) <= 1e-10, rel
