@@ -440,7 +440,6 @@ def resolve(d, name, stem):
 
 def _frictional_walls(job, lists):
     """True if the job declares a wall with a finite Coulomb coefficient."""
-    sc = job["scene"]
-    if sc["kind"] in ("collapse", "axisymmetric_collapse"):
-        return sc.get("floor_friction") is not None
+    if job["scene"].get("floor_friction") is not None:      # a built-in scene's floor
+        return True
     return any(w.get("friction") is not None for w in (lists or {}).get("walls") or [])

@@ -341,7 +341,8 @@ def wall_stress_friction(pi, pj, w, kind, x, v, m, rho, sigma, n_owned, g_minus_
     tangential displacement over a sticking row, an evolved field (xi0 its start-of-step
     copy, dxi its rate). The stick trial adds the spring n (x) d + d (x) n, d = k xi_t with
     k = kappa rho_b c^2 / h (F_t changes by d (G_b . n)/rho_b^2, against xi); it is kept
-    if the trial force stays within the cone, and dxi = v~_t; else the row slips with
+    if the trial force stays within the cone, and dxi = v~_t (the caller zeroes dxi
+    beforehand: other rows keep no rate); else the row slips with
     s^ = -F_t/|F_t| of the trial. A row that slips, is no-slip or has no granular
     neighbour loses its spring: xi = xi0 = dxi = 0. With kappa = 0 these arrays are not
     read (the stick is the no-slip wall's, bit for bit).
@@ -410,9 +411,6 @@ def wall_stress_friction(pi, pj, w, kind, x, v, m, rho, sigma, n_owned, g_minus_
             continue
         for a in range(dim):
             state[b, a] = 0.0
-        if spring:                        # the spring's rate; kept only by a row that sticks
-            for a in range(dim):
-                dxi[b, a] = 0.0
         if sw[b] <= 0.0:
             for q in range(6):
                 sigma[b, q] = 0.0

@@ -148,7 +148,7 @@ class WallSet:
         self._normals = NO_NORMALS
         self._visc = (float(num.get("c", 0.0)), float(num.get("alpha_av", 0.0)),
                       float(num.get("beta_av", 0.0)), alpha_na)
-        # static friction: the stick spring of Coulomb rows (boundaries.wall_stress_friction, §3.5)
+        # static friction: the stick spring of Coulomb rows (boundaries.wall_stress_friction, docs/walls.md §3.6)
         self.kappa = float(num.get("wall_stick_stiffness", 0.0)) if self.frictional else 0.0
         if self.frictional and numerics is None:
             raise ValueError("a frictional wall needs the job's numerics (wall_set(..., numerics))")

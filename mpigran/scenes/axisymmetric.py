@@ -95,8 +95,8 @@ def setup(job):
     domain = Domain((-ext, -ext, -nw * dx - 1e-9), (ext, ext, lift + nh * dx + nw * dx), (False,) * 3)
     fixed = WallMotion(kind="fixed", velocity=np.zeros(dim), center=np.zeros(dim), omega=0.0,
                        ramp_time=0.0, start_time=0.0)
-    walls = [wall_body(name, segs.id_range(name), fixed, dx, g, h0,
-                       mu_floor if name == "floor" and mu_floor is not None else math.inf)
+    friction = {"floor": mu_floor} if mu_floor is not None else {}
+    walls = [wall_body(name, segs.id_range(name), fixed, dx, g, h0, friction.get(name, math.inf))
              for name in ("floor", "cylinder")]
     (lo, hi), fl, cy = (segs.id_range(name) for name in ("granular", "floor", "cylinder"))
     return Scene(
