@@ -62,7 +62,7 @@ FIELDS = {
     "sdamp":   (lambda d: (6,), np.float64, "Pa, small-strain damping stress, low-passed (materials/intergranular.py)"),
     "dsdamp":  (lambda d: (6,), np.float64, "Pa/s, rate of sdamp"),
     "sdamp0":  (lambda d: (6,), np.float64, "sdamp at start of step"),
-    "wall_xi":  (lambda d: (d,), np.float64, "m, a Coulomb wall row's stick displacement (static friction, physics/boundaries.py)"),
+    "wall_xi":  (lambda d: (d,), np.float64, "m, a Coulomb wall row's stick displacement (static friction, physics/wall_friction.py)"),
     "dwall_xi": (lambda d: (d,), np.float64, "m/s, rate of wall_xi"),
     "wall_xi0": (lambda d: (d,), np.float64, "wall_xi at start of step"),
     "x_ref":   (_vec, np.float64, "m, reference position (walls: position at t=0)"),

@@ -136,6 +136,10 @@ class WallSet:
         self._ww = np.empty(0)
         self._g_tiled = None
         self.frictional = any(g[0].frictional for g in self.groups)
+        self._fric = None                 # physics/wall_friction.py, imported only for a Coulomb wall
+        if self.frictional:
+            from . import wall_friction
+            self._fric = wall_friction
         self._checked = False
         self._slip = self._vrel = self._state = None   # frictional walls' per-row scratch [n_owned, ...]
         self.n_slipping = 0               # this rank's slipping wall rows at the last stress stage
@@ -148,7 +152,7 @@ class WallSet:
         self._normals = NO_NORMALS
         self._visc = (float(num.get("c", 0.0)), float(num.get("alpha_av", 0.0)),
                       float(num.get("beta_av", 0.0)), alpha_na)
-        # static friction: the stick spring of Coulomb rows (boundaries.wall_stress_friction, docs/walls.md §3.6)
+        # static friction: the stick spring of Coulomb rows (wall_friction.wall_stress_friction, docs/walls.md §3.6)
         self.kappa = float(num.get("wall_stick_stiffness", 0.0)) if self.frictional else 0.0
         if self.frictional and numerics is None:
             raise ValueError("a frictional wall needs the job's numerics (wall_set(..., numerics))")
@@ -213,9 +217,9 @@ class WallSet:
                 self._bnd.wall_velocity(wi, wj, ww, kind, p.x, p.v, p.n_owned, u, c, om, p.v)
                 continue
             th = motion.theta(t)
-            n_off += self._bnd.wall_velocity_friction(wi, wj, ww, kind, p.x, p.v, p.m, p.n_owned, u, c, om, p.n_wall,
-                                             math.cos(th), math.sin(th), group[0].friction == 0.0,
-                                             self.h, NORMAL_ALIGN, p.v, self._slip, self._vrel)
+            n_off += self._fric.wall_velocity_friction(wi, wj, ww, kind, p.x, p.v, p.m, p.n_owned, u, c, om, p.n_wall,
+                                              math.cos(th), math.sin(th), group[0].friction == 0.0,
+                                              self.h, NORMAL_ALIGN, p.v, self._slip, self._vrel)
         self.n_no_slip_rows = n_off
         self.halo.refresh(p, ["v"])
         return self.timers.add("walls", t0)
@@ -249,7 +253,7 @@ class WallSet:
             th = motion.theta(t)
             c, alpha, beta, alpha_na = self._visc
             L = p.L if alpha_na > 0 else _NO_L
-            n_slip += self._bnd.wall_stress_friction(
+            n_slip += self._fric.wall_stress_friction(
                 wi, wj, ww, kind, p.x, p.v, p.m, p.rho, p.sigma, p.n_owned, g_minus_a, p.n_wall,
                 math.cos(th), math.sin(th), group[0].friction, self._slip, self._vrel, self.h,
                 c, alpha, beta, L, alpha_na, self._state, normals, self.kappa, xi, xi0, dxi)

@@ -45,7 +45,7 @@ def add_state_fields(scene, job):
             scene.fields = [*scene.fields, "sdamp", "dsdamp", "sdamp0"]
             scene.evolved = [*scene.evolved, "sdamp"]
     if job["numerics"]["wall_stick_stiffness"] > 0.0 and any(w.frictional for w in scene.walls):
-        # the static friction's spring on Coulomb wall rows (physics/boundaries.py, docs/walls.md §3.6)
+        # the static friction's spring on Coulomb wall rows (physics/wall_friction.py, docs/walls.md §3.6)
         scene.fields = [*scene.fields, "wall_xi", "dwall_xi", "wall_xi0"]
         scene.evolved = [*scene.evolved, "wall_xi"]
     if scene.material == "granular" and scene.momentum and job["numerics"]["delta_stress"] > 0.0:

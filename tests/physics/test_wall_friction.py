@@ -17,6 +17,7 @@ import mpigran
 from mpigran.neighbours import find_pairs
 from mpigran.particles import GRANULAR, WALL
 from mpigran.physics import boundaries as bnd
+from mpigran.physics import wall_friction as fric
 from mpigran.physics.pairs import momentum, pair_kernel
 from mpigran.physics.wall_motion import WallMotion
 from mpigran.physics.walls import NO_SPRING, WallBody, WallSet
@@ -181,7 +182,7 @@ def test_stick_is_the_no_slip_arithmetic(dim):
     bnd.wall_velocity(wi, wj, ww, kind, x, v_ns, n, u, c, om, v_ns)
     slip, vrel = np.zeros(n, np.int8), np.zeros((n, dim))
     m = np.full(n, RHO * DX ** dim)
-    bnd.wall_velocity_friction(wi, wj, ww, kind, x, v_fr, m, n, u, c, om, nref, 1.0, 0.0, False, H, 0.5, v_fr,
+    fric.wall_velocity_friction(wi, wj, ww, kind, x, v_fr, m, n, u, c, om, nref, 1.0, 0.0, False, H, 0.5, v_fr,
                                slip, vrel)
     assert (slip <= 0).all()                            # state 0 (v_b = v_wall): stick
     assert np.array_equal(v_ns, v_fr)
@@ -189,7 +190,7 @@ def test_stick_is_the_no_slip_arithmetic(dim):
     m, rho = np.full(n, RHO * DX ** dim), np.full(n, RHO)
     bnd.wall_stress(wi, wj, ww, kind, x, rho, s_ns, n, gma, NO_NORMALS)
     st = np.full((n, dim), 7.0)
-    k = bnd.wall_stress_friction(wi, wj, ww, kind, x, v_fr, m, rho, s_fr, n, gma, nref, 1.0, 0.0, 1e9, slip,
+    k = fric.wall_stress_friction(wi, wj, ww, kind, x, v_fr, m, rho, s_fr, n, gma, nref, 1.0, 0.0, 1e9, slip,
                                  vrel, H, 40.0, 0.1, 0.0, L, 0.5, st, NO_NORMALS, 0.0, NO_SPRING, NO_SPRING, NO_SPRING)
     assert k == 0 and np.array_equal(s_ns, s_fr, equal_nan=True)
     assert np.all(st[kind == WALL] == 0.0)
@@ -206,7 +207,7 @@ def test_free_slip_velocity_mirrors_the_normal_part_only(dim):
     slip, vrel = np.zeros(n, np.int8), np.zeros((n, dim))
     vb = v.copy()
     m = np.full(n, RHO * DX ** dim)
-    bnd.wall_velocity_friction(wi, wj, ww, kind, x, v, m, n, u, c, om, nref, 1.0, 0.0, True, H, 0.5, vb, slip, vrel)
+    fric.wall_velocity_friction(wi, wj, ww, kind, x, v, m, n, u, c, om, nref, 1.0, 0.0, True, H, 0.5, vb, slip, vrel)
     wb = (kind == WALL) & (slip == 1)
     assert wb.sum() > 0
     rel = np.array([0.25, 0.2, -0.1][:dim])             # v_f - v_wall
@@ -232,7 +233,7 @@ def test_slipping_wall_force_lies_on_the_coulomb_cone(dim, alpha):
     slip, vrel = np.zeros(n, np.int8), np.zeros((n, dim))
     ca, sa = math.cos(alpha), math.sin(alpha)
     m = np.full(n, RHO * DX ** dim)
-    bnd.wall_velocity_friction(wi, wj, ww, kind, x, v, m, n, u, c, om, nref, ca, sa, False, H, 0.5, v, slip, vrel)
+    fric.wall_velocity_friction(wi, wj, ww, kind, x, v, m, n, u, c, om, nref, ca, sa, False, H, 0.5, v, slip, vrel)
     wb = (kind == WALL) & (slip == 1)
     # every row under the layer slips; rows beyond its ends, whose material lies more than 60 deg
     # off their normal, are held no-slip (slip = -1)
@@ -243,7 +244,7 @@ def test_slipping_wall_force_lies_on_the_coulomb_cone(dim, alpha):
     assert wb[under].all() and (slip[(kind == WALL) & ~wb & (vrel != 0).any(1)] == -1).all()
     m, rho = np.full(n, RHO * DX ** dim), np.full(n, RHO)
     st = np.zeros((n, dim))
-    k = bnd.wall_stress_friction(wi, wj, ww, kind, x, v, m, rho, sig, n, gma, nref, ca, sa, mu, slip, vrel,
+    k = fric.wall_stress_friction(wi, wj, ww, kind, x, v, m, rho, sig, n, gma, nref, ca, sa, mu, slip, vrel,
                                  H, 40.0, 0.1, 0.05, L, 0.5, st, NO_NORMALS, 0.0, NO_SPRING, NO_SPRING, NO_SPRING)
     assert k == wb.sum() > 0
     g = kind == GRANULAR

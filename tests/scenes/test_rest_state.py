@@ -45,6 +45,28 @@ def test_collapse_deposit_does_not_compact(tmp_path):
     assert m["median_speed_end_m_s"] <= 2e-4
 
 
+def test_default_collapse_comes_to_rest(tmp_path):
+    """The default job (jobs/collapse_coarse.toml, dx 4 mm) to 1.5 s, issue 14's own targets:
+    from 0.6 s on the run-out changes by <= 1 mm, the median void ratio by <= 0.002, no
+    particle reaches the e_min cap, and the median speed at 1.5 s is <= 1e-4 m/s. Measured with
+    the committed job: 0.57 mm, -0.00007, 0, 3.6e-5 m/s; on the no-slip floor without the stick
+    spring (session 10's job) the run-out grew by 7.26 mm, with a one-particle tip coasting
+    (docs/rest_state.md §3 "The floor holds the toe")."""
+    out = tmp_path / "cc"
+    mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_coarse.toml"), "--quiet",
+               "--set", "time.t_end=1.5", "--set", "output.interval=0.1", "--set", f"output.path={out}",
+               "--set", "output.plots=false"], timeout=1800)
+    with open(out / "summary.json") as fh:
+        s = json.load(fh)
+    m = s["measured"]
+    print("default collapse rest:", {k: v for k, v in m.items() if "e_" in k or "speed" in k or "runout" in k})
+    assert m["rest_t_from_s"] == pytest.approx(0.6)
+    assert abs(m["runout_change_after_rest_from_m"]) <= 1e-3
+    assert abs(m["median_e_change"]) <= 0.002
+    assert s["guard_counts"]["cap_e_min"] == 0
+    assert m["median_speed_end_m_s"] <= 1e-4
+
+
 def test_drum_solid_body_does_not_compact(tmp_path):
     """The committed drum (omega = 1) on a coarse grid (dx = 8 mm, 2 s): no particle-stage at the
     e_min cap, and the zone turning with the drum keeps the void ratio it settled with within
