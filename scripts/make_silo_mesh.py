@@ -34,7 +34,7 @@ def main(argv=None):
     ap.add_argument("--fill-height", type=float, help="height of the inside mesh, m (default --height)")
     a = ap.parse_args(argv)
     sys.path.insert(0, ROOT)
-    from mpigran.geometry.shapes import _mesh_defects
+    from mpigran.geometry.mesh import mesh_defects
     from mpigran.geometry.silo import interior_mesh, silo_mesh
 
     if a.sections < 3:
@@ -49,7 +49,7 @@ def main(argv=None):
             ap.error("--fill-height must be positive")
         meshes.append((a.fill_out, interior_mesh(a.radius, h, a.sections)))
     for path, mesh in meshes:
-        why = _mesh_defects(mesh)
+        why = mesh_defects(mesh)
         if why:
             sys.exit(f"{path}: {why}")
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .lattice import LatticeRegion
-from .shapes import AXES, Shape, _fail, _union_t
+from .shapes import AXES, Shape, fail, union_intervals
 
 
 def check_inside(obj, lo, hi, where, what="fill region"):
@@ -28,20 +28,20 @@ def check_inside(obj, lo, hi, where, what="fill region"):
     else:
         raise TypeError(f"check_inside takes a LatticeRegion or a Shape, got {type(obj).__name__}")
     if len(blo) != len(lo):
-        _fail(where, f"{what} is {len(blo)}-D, the domain is {len(lo)}-D")
+        fail(where, f"{what} is {len(blo)}-D, the domain is {len(lo)}-D")
     tol = 1e-6 * float(np.max(hi - lo))
     ax = AXES[len(lo)]
     for a in range(len(lo)):
         for value, bad in ((blo[a], blo[a] < lo[a] - tol), (bhi[a], bhi[a] > hi[a] + tol)):
             if bad:
-                _fail(where, f"{what} reaches {ax[a]} = {value:.6g} m, outside the domain "
+                fail(where, f"{what} reaches {ax[a]} = {value:.6g} m, outside the domain "
                              f"({ax[a]} from {lo[a]:.6g} to {hi[a]:.6g} m)")
 
 
 def check_not_empty(region, where, what="region"):
     """Refuse a LatticeRegion that holds no lattice point."""
     if region.n == 0:
-        _fail(where, f"{what} holds no lattice point at dx = {region.dx:.6g} m "
+        fail(where, f"{what} holds no lattice point at dx = {region.dx:.6g} m "
                      f"(smaller than the spacing, or all of it excluded)")
 
 
@@ -64,7 +64,7 @@ def gap_widths(shapes, line):
     if not shapes:
         return np.zeros(0)
     p0, p1 = _segment(line, shapes[0].dim)
-    solid = _union_t(np.concatenate([s.line_intervals(p0, p1) for s in shapes]))   # [m, 2] in t
+    solid = union_intervals(np.concatenate([s.line_intervals(p0, p1) for s in shapes]))   # [m, 2] in t
     length = float(np.linalg.norm(p1 - p0))
     return (solid[1:, 0] - solid[:-1, 1]) * length
 
@@ -84,7 +84,7 @@ def check_gap(shapes, line, min_width, where, what="orifice", min_text=None):
     limit = f"{min_text} = {min_width:.4g} m" if min_text else f"{min_width:.4g} m"
     pts = np.asarray(line, dtype=np.float64).tolist()
     if not np.isfinite(w):
-        _fail(where, f"{what}: no opening between the walls along the line {pts}")
+        fail(where, f"{what}: no opening between the walls along the line {pts}")
     if w < min_width:
-        _fail(where, f"{what} is {w:.4g} m wide (along the line {pts}), narrower than {limit}")
+        fail(where, f"{what} is {w:.4g} m wide (along the line {pts}), narrower than {limit}")
     return w

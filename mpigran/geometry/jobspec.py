@@ -26,7 +26,7 @@ def orifice_width(job, sink):
     """The width of the opening along a sink's ``orifice`` line between the walls that stay
     (m, inf if none): the Beverloo D of the run."""
     from .checks import gap_width
-    from .shapes import load_shape
+    from .loading import load_shape
     dim = job["scene"]["dim"]
     walls = [load_shape(spec_of(w), dim, job_folder(job), f"[[walls]] {w['name']!r}")
              for w in job["walls"] if w["removed_at"] is None]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .shapes import GeometryError, Shape, _fail
+from .shapes import GeometryError, Shape, fail
 
 SNAP = 1e-5        # in dx: a point closer than this to a boundary is taken as on it
 
@@ -83,7 +83,7 @@ class LatticeRegion:
         self.dim = dim
         self.dx = float(dx)
         if not (self.dx > 0.0 and np.isfinite(self.dx)):
-            _fail(where, f"dx must be a positive length, got {dx!r}")
+            fail(where, f"dx must be a positive length, got {dx!r}")
         self.origin = np.zeros(dim) if origin is None else np.asarray(origin, dtype=np.float64)   # [dim] m
         if self.origin.shape != (dim,):
             raise ValueError(f"origin must have {dim} coordinates, got {self.origin.shape}")
@@ -91,7 +91,7 @@ class LatticeRegion:
         self.exclude = list(exclude)
         for s in self.exclude:
             if s.dim != dim:
-                _fail(where, f"exclude shape {s.name} is {s.dim}-D, the region is {dim}-D")
+                fail(where, f"exclude shape {s.name} is {s.dim}-D, the region is {dim}-D")
         self.where = where
 
         lo, hi = include.bounds()
@@ -113,11 +113,11 @@ class LatticeRegion:
         if shell is not None:
             shell = float(shell)
             if not shell > 0.0:
-                _fail(where, f"shell must be a positive thickness, got {shell!r}")
+                fail(where, f"shell must be a positive thickness, got {shell!r}")
             try:
                 core = include.eroded(shell)
             except GeometryError as e:
-                _fail(where, str(e))
+                fail(where, str(e))
             if core is not None:
                 exc.append(ranges(core))
         self.shell = shell

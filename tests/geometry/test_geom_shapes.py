@@ -1,4 +1,4 @@
-"""Shapes from job-file specs (mpigran/geometry/shapes.py): the loaders and every refusal message."""
+"""Shapes from job-file specs (mpigran/geometry/shapes.py, mesh.py, loading.py): the loaders and every refusal message."""
 import json
 import os
 
