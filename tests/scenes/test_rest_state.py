@@ -28,10 +28,11 @@ def test_column_does_not_compact(tmp_path):
 def test_collapse_deposit_does_not_compact(tmp_path):
     """The committed quick collapse (10 mm) to 1.5 s: from 0.6 s on the median void ratio changes
     by <= 0.002 and no particle reaches the e_min cap (measured with the job before the rest-state
-    keys: -0.0815 and 1 803 capped particle-stages; with them: -0.0003 and 0). Median speed at
-    1.5 s <= 2e-4 m/s (measured 9.3e-5; before 4.2e-3), twice the coarse-grid target for the
-    coarser toe. The run-out still grows by 5.2 mm (docs/rest_state.md §3: a basal row coasting
-    at the limit state), which is why it is not asserted here."""
+    keys: -0.0815 and 1 803 capped particle-stages; with them: -0.0004 and 0). Median speed at
+    1.5 s <= 2e-4 m/s (measured 1.3e-4; before 4.2e-3), twice the coarse-grid target for the
+    coarser toe. The run-out changes by <= 0.3 dx = 3 mm (the 4 mm job's 1 mm target is 0.25 dx;
+    measured 2.09 mm with e_max = 1.13; 14.2 mm with e_max = 1.5, the session-11 job, where
+    surface grains at that cap slid down the face; docs/rest_state.md §3)."""
     out = tmp_path / "cq"
     mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_quick.toml"), "--quiet",
                "--set", "time.t_end=1.5", "--set", f"output.path={out}", "--set", "output.plots=false"],
@@ -43,15 +44,16 @@ def test_collapse_deposit_does_not_compact(tmp_path):
     assert abs(m["median_e_change"]) <= 0.002
     assert s["guard_counts"]["cap_e_min"] == 0
     assert m["median_speed_end_m_s"] <= 2e-4
+    assert abs(m["runout_change_after_rest_from_m"]) <= 3e-3
 
 
 def test_default_collapse_comes_to_rest(tmp_path):
     """The default job (jobs/collapse_coarse.toml, dx 4 mm) to 1.5 s, issue 14's own targets:
     from 0.6 s on the run-out changes by <= 1 mm, the median void ratio by <= 0.002, no
     particle reaches the e_min cap, and the median speed at 1.5 s is <= 1e-4 m/s. Measured with
-    the committed job: 0.57 mm, -0.00007, 0, 3.6e-5 m/s; on the no-slip floor without the stick
-    spring (session 10's job) the run-out grew by 7.26 mm, with a one-particle tip coasting
-    (docs/rest_state.md §3 "The floor holds the toe")."""
+    the committed job at 1 rank: 0.00 mm, -0.0002, 0, 3.3e-5 m/s (e_max 1.1; session 11's job, e_max
+    1.5: 0.57 mm); on the no-slip floor without the stick spring (session 10's job) the run-out
+    grew by 7.26 mm, with a one-particle tip coasting (docs/rest_state.md §3)."""
     out = tmp_path / "cc"
     mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_coarse.toml"), "--quiet",
                "--set", "time.t_end=1.5", "--set", "output.interval=0.1", "--set", f"output.path={out}",
