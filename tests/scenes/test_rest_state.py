@@ -51,7 +51,7 @@ def test_default_collapse_comes_to_rest(tmp_path):
     """The default job (jobs/collapse_coarse.toml, dx 4 mm) to 1.5 s, issue 14's own targets:
     from 0.6 s on the run-out changes by <= 1 mm, the median void ratio by <= 0.002, no
     particle reaches the e_min cap, and the median speed at 1.5 s is <= 1e-4 m/s. Measured with
-    the committed job at 1 rank: 0.00 mm, -0.0002, 0, 3.3e-5 m/s (e_max 1.1; session 11's job, e_max
+    the committed job (e_max 1.13): -0.003 mm, -0.00023, 0, 3.4e-5 m/s (session 11's job, e_max
     1.5: 0.57 mm); on the no-slip floor without the stick spring (session 10's job) the run-out
     grew by 7.26 mm, with a one-particle tip coasting (docs/rest_state.md §3)."""
     out = tmp_path / "cc"
