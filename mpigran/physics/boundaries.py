@@ -56,6 +56,16 @@ def wall_granular_pair(i, j, kind, n_owned):
 
 
 @njit(cache=True, fastmath=False)
+def add_relative_velocity(sw, sv, b, f, wk, x, v, u, c, omega, vw):
+    """One granular neighbour f's share of wall row b's mirrored velocity (docs/walls.md §1.2):
+    sw[b] += W_bf, sv[b] += W_bf (v_f - v_wall(x_f)); vw [dim] is scratch."""
+    rigid_velocity(x, f, u, c, omega, vw)
+    sw[b] += wk
+    for a in range(x.shape[1]):
+        sv[b, a] += wk * (v[f, a] - vw[a])
+
+
+@njit(cache=True, fastmath=False)
 def wall_velocity(pi, pj, w, kind, x, v, n_owned, u, c, omega, vb):
     """No-slip dummy velocity relative to the rigid wall motion (docs/walls.md §1.2):
 
@@ -72,11 +82,7 @@ def wall_velocity(pi, pj, w, kind, x, v, n_owned, u, c, omega, vb):
         b, f = wall_granular_pair(pi[k], pj[k], kind, n_owned)
         if b < 0:
             continue
-        rigid_velocity(x, f, u, c, omega, vw)
-        wk = w[k]
-        sw[b] += wk
-        for a in range(dim):
-            sv[b, a] += wk * (v[f, a] - vw[a])
+        add_relative_velocity(sw, sv, b, f, w[k], x, v, u, c, omega, vw)
     for b in range(n_owned):
         if kind[b] != WALL:
             continue
@@ -113,6 +119,25 @@ def wall_normals(pi, pj, w, kind, x, n_owned, out):
 
 
 @njit(cache=True, fastmath=False)
+def add_dummy_stress(ss, sw, b, f, wk, x, rho, sigma, g_minus_a, normals):
+    """One granular neighbour f's share of wall row b's dummy stress (docs/walls.md §1.3):
+    ss[b] += W_bf (sigma_f - rho_f (g - a) . (x_b - x_f) on the normal components), sw[b] += W_bf,
+    plus the shear traction's gradient when ``normals`` is not empty (numerics.wall_shear)."""
+    dim = x.shape[1]
+    hyd = 0.0
+    for a in range(dim):
+        hyd += g_minus_a[b, a] * (x[b, a] - x[f, a])
+    hyd *= rho[f]
+    sw[b] += wk
+    for q in range(3):
+        ss[b, q] += wk * (sigma[f, q] - hyd)
+    for q in range(3, 6):
+        ss[b, q] += wk * sigma[f, q]
+    if normals.shape[0] > 0:
+        add_shear_traction(ss, b, f, wk, x, rho, g_minus_a, normals)
+
+
+@njit(cache=True, fastmath=False)
 def wall_stress(pi, pj, w, kind, x, rho, sigma, n_owned, g_minus_a, normals):
     """Dummy stress with hydrostatic correction (docs/walls.md §1.3, Adami et al. 2012):
 
@@ -127,26 +152,14 @@ def wall_stress(pi, pj, w, kind, x, rho, sigma, n_owned, g_minus_a, normals):
     Sign (docs/walls.md): at rest, div sigma + rho g = 0, so below the
     material g . (x_b - x_f) > 0 and sigma_b is more compressive.
     """
-    dim = x.shape[1]
     sw = np.zeros(n_owned)             # [wall row] sum_f W_bf
     ss = np.zeros((n_owned, 6))        # [wall row, voigt] corrected stress sum
-    traction = normals.shape[0] > 0
     for k in range(pi.shape[0]):
         b, f = wall_granular_pair(pi[k], pj[k], kind, n_owned)
         if b < 0:
             continue
         wk = w[k]
-        hyd = 0.0
-        for a in range(dim):
-            hyd += g_minus_a[b, a] * (x[b, a] - x[f, a])
-        hyd *= rho[f]
-        sw[b] += wk
-        for q in range(3):
-            ss[b, q] += wk * (sigma[f, q] - hyd)
-        for q in range(3, 6):
-            ss[b, q] += wk * sigma[f, q]
-        if traction:
-            add_shear_traction(ss, b, f, wk, x, rho, g_minus_a, normals)
+        add_dummy_stress(ss, sw, b, f, wk, x, rho, sigma, g_minus_a, normals)
     for b in range(n_owned):
         if kind[b] != WALL:
             continue

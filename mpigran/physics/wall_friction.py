@@ -23,9 +23,8 @@ from numba import njit
 
 from ..kernels import grad_factor, kernel_constants
 from ..particles import WALL
-from .boundaries import rigid_velocity, wall_granular_pair
+from .boundaries import add_dummy_stress, add_relative_velocity, rigid_velocity, wall_granular_pair
 from .viscosity import monaghan_pi, non_affine_2d
-from .wall_traction import add_shear_traction
 
 
 @njit(cache=True, fastmath=False)
@@ -111,11 +110,7 @@ def wall_velocity_friction(pi, pj, w, kind, x, v, m, n_owned, u, c, omega, nref,
         b, f = wall_granular_pair(pi[k], pj[k], kind, n_owned)
         if b < 0:
             continue
-        rigid_velocity(x, f, u, c, omega, vw)
-        wk = w[k]
-        sw[b] += wk
-        for a in range(dim):
-            sv[b, a] += wk * (v[f, a] - vw[a])
+        add_relative_velocity(sw, sv, b, f, w[k], x, v, u, c, omega, vw)
         r2 = 0.0
         for a in range(dim):
             gw[a] = x[f, a] - x[b, a]
@@ -217,23 +212,12 @@ def wall_stress_friction(pi, pj, w, kind, x, v, m, rho, sigma, n_owned, g_minus_
     tmp = np.empty(dim)
     eps_h2 = 0.01 * h * h
     recon = L.shape[0] > 0
-    traction = normals.shape[0] > 0
     for k in range(pi.shape[0]):
         b, f = wall_granular_pair(pi[k], pj[k], kind, n_owned)
         if b < 0:
             continue
         wk = w[k]
-        hyd = 0.0
-        for a in range(dim):
-            hyd += g_minus_a[b, a] * (x[b, a] - x[f, a])
-        hyd *= rho[f]
-        sw[b] += wk
-        for q in range(3):
-            ss[b, q] += wk * (sigma[f, q] - hyd)
-        for q in range(3, 6):
-            ss[b, q] += wk * sigma[f, q]
-        if traction:
-            add_shear_traction(ss, b, f, wk, x, rho, g_minus_a, normals)
+        add_dummy_stress(ss, sw, b, f, wk, x, rho, sigma, g_minus_a, normals)
         r2 = 0.0
         vx = 0.0
         for a in range(dim):
