@@ -164,7 +164,7 @@ class _Census:
     """Counts of the measured steps that the halo counters do not keep: per build the rows
     sent to other ranks, the own periodic images and the data destinations (from the
     halo's send plan), the build radius, and every Allreduce of the Reducer (wrapping
-    reductions._allreduce, which all its methods call). Timing is not affected."""
+    reductions._allreduce and _iallreduce, which all its methods call). Timing is not affected."""
 
     def __init__(self, sim):
         from .parallel import reductions
@@ -173,11 +173,16 @@ class _Census:
         self.ghosts = 0
         self.allreduces = 0
         self._orig_allreduce = reductions._allreduce
+        self._orig_iallreduce = reductions._iallreduce
         self._orig_build = sim.halo.build
 
         def allreduce(*args, **kw):
             self.allreduces += 1
             return self._orig_allreduce(*args, **kw)
+
+        def iallreduce(*args, **kw):            # the step's posted dt reduction (Reducer.start_max)
+            self.allreduces += 1
+            return self._orig_iallreduce(*args, **kw)
 
         def build(p, fields, radius=None):
             self._orig_build(p, fields, radius)
@@ -191,10 +196,12 @@ class _Census:
             self.ghosts = p.n_ghost                  # migrate drops them at the step's end
             self.radius = halo.radius if radius is None else float(radius)
         reductions._allreduce = allreduce
+        reductions._iallreduce = iallreduce
         sim.halo.build = build                     # instance attribute: RateEvaluator calls it
 
     def stop(self):
         self.mod._allreduce = self._orig_allreduce
+        self.mod._iallreduce = self._orig_iallreduce
         del self.sim.halo.build
 
     def per_rank(self, ctx, hc, steps):

@@ -6,16 +6,70 @@ stop together and the last good snapshot stays valid.
 """
 from __future__ import annotations
 
-import numpy as np
+import math
 
+import numpy as np
+from numba import njit
+
+from .particles import GRANULAR
 
 CHECKED = ("x", "v", "rho", "sigma_h")
+_NONE = np.zeros((0, 1))
+_NO_KIND = np.zeros(0, dtype=np.int8)
+
+
+@njit(cache=True, fastmath=False)
+def _all_finite(a):
+    for p in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            if not math.isfinite(a[p, k]):
+                return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def state_ok(x, v, rho, sigma_h, kind, v_max, lo, hi, bounded):
+    """True when check_state has nothing to report: every row of x, v, rho, sigma_h
+    ([n, k] each, [0, 1] when absent) finite, the fastest GRANULAR row (``kind`` empty:
+    not checked) no faster than v_max (fastest_granular's sqrt of the largest |v|^2),
+    no x outside [lo, hi] along the ``bounded`` axes. One pass instead of six."""
+    if not (_all_finite(x) and _all_finite(v) and _all_finite(rho) and _all_finite(sigma_h)):
+        return False
+    m = -1.0
+    for p in range(kind.shape[0]):
+        if kind[p] != GRANULAR:
+            continue
+        s = 0.0
+        for d in range(v.shape[1]):
+            s += v[p, d] * v[p, d]
+        if s > m:
+            m = s
+    if kind.shape[0] > 0 and m >= 0.0 and math.sqrt(m) > v_max:
+        return False
+    for a in range(x.shape[1]):
+        if not bounded[a]:
+            continue
+        for p in range(x.shape[0]):
+            if x[p, a] < lo[a] or x[p, a] > hi[a]:
+                return False
+    return True
 
 
 def check_state(p, scene, job, step):
     n = p.n_owned
     if n == 0:
         return None
+    dom = scene.domain
+    cols = [p.owned(f).reshape(n, -1) if p.has(f) else _NONE for f in CHECKED]
+    speed = scene.momentum and p.has("v")
+    if state_ok(*cols, p.owned("kind") if speed else _NO_KIND, float(job["guard"]["v_max"]),
+                dom.lo, dom.hi, np.logical_not(dom.periodic)):
+        return None                    # the common case; else find the first problem below
+    return _first_problem(p, scene, job, step)
+
+
+def _first_problem(p, scene, job, step):
+    n = p.n_owned
     from .physics.particle_loops import fastest_granular, first_non_finite
     ids = p.owned("id")
     for f in CHECKED:

@@ -50,11 +50,11 @@ def _axpy_from_saved(p, fields, a, rates):
     Particles whose field is prescribed (walls, imposed velocity) get zero
     rates from the scene or are overwritten in ``after_stage``.
     """
+    from numpy import add, multiply   # here: this module stays importable without numpy (jobfile)
     for f in fields:
         phi = p.owned(f)
-        phi[...] = rates[f]          # then * a in place: the product np.multiply would give,
-        phi *= a                     # and this module stays importable without numpy (jobfile)
-        phi += p.owned(EVOLVED[f][1])
+        multiply(rates[f], a, out=phi)           # two passes, no temporaries
+        add(phi, p.owned(EVOLVED[f][1]), out=phi)
 
 
 def step_predictor_corrector(p, fields, dt, t, evaluate, after_stage):

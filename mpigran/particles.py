@@ -85,6 +85,9 @@ class Particles:
         self.n_ghost = 0
         self._cap = max(int(capacity), 16)
         self._buf = {}
+        self._own = {}           # name -> owned view; with the p.<name> views kept in __dict__,
+        self._gho = {}           # cleared by _views_changed() whenever n_owned, n_ghost or a buffer
+        self._all = []           # changes (a step asks for the same views ~150 times)
         for name in dict.fromkeys(["id", "kind", "m", "x", *names]):
             self.add_field(name)
 
@@ -96,6 +99,16 @@ class Particles:
             raise KeyError(f"unknown particle field '{name}'")
         shape, dtype, _ = FIELDS[name]
         self._buf[name] = np.zeros((self._cap, *shape(self.dim)), dtype=dtype)
+        self._views_changed()
+
+    def _views_changed(self):
+        """Forget the cached views (the counts or the buffers changed)."""
+        self._own.clear()
+        self._gho.clear()
+        d = self.__dict__
+        for name in self._all:
+            d.pop(name, None)
+        self._all.clear()
 
     @property
     def names(self):
@@ -129,20 +142,31 @@ class Particles:
             nb[:nt] = b[:nt]
             self._buf[name] = nb
         self._cap = cap
+        self._views_changed()
 
     # -- access --------------------------------------------------------------
     def __getattr__(self, name):
-        # Views of owned + ghost rows; only for declared fields.
-        buf = self.__dict__.get("_buf")
+        # Views of owned + ghost rows; only for declared fields. Kept in __dict__ until the
+        # next change, so later lookups are plain attribute reads.
+        d = self.__dict__
+        buf = d.get("_buf")
         if buf is not None and name in buf:
-            return buf[name][: self.n_owned + self.n_ghost]
+            v = d[name] = buf[name][: self.n_owned + self.n_ghost]
+            self._all.append(name)
+            return v
         raise AttributeError(name)
 
     def owned(self, name):
-        return self._buf[name][: self.n_owned]
+        v = self._own.get(name)
+        if v is None:
+            v = self._own[name] = self._buf[name][: self.n_owned]
+        return v
 
     def ghosts(self, name):
-        return self._buf[name][self.n_owned: self.n_total]
+        v = self._gho.get(name)
+        if v is None:
+            v = self._gho[name] = self._buf[name][self.n_owned: self.n_total]
+        return v
 
     def all(self, name):
         return self._buf[name][: self.n_total]
@@ -153,7 +177,9 @@ class Particles:
 
     # -- owned-set changes (ghosts are dropped: rebuild them afterwards) ------
     def clear_ghosts(self):
-        self.n_ghost = 0
+        if self.n_ghost:
+            self.n_ghost = 0
+            self._views_changed()
 
     def append_owned(self, data: dict):
         """Append owned particles; ``data`` maps field name -> array [k, ...].
@@ -170,6 +196,7 @@ class Particles:
             else:
                 b[s] = 0
         self.n_owned += k
+        self._views_changed()
 
     def take_owned(self, idx):
         """Return a dict of copies of owned rows ``idx`` for every field."""
@@ -185,6 +212,7 @@ class Particles:
         for b in self._buf.values():
             b[:k] = b[keep]
         self.n_owned = k
+        self._views_changed()
 
     def permute_owned(self, order):
         """Reorder owned rows (e.g. by cell, for locality); drops ghosts."""
@@ -195,7 +223,9 @@ class Particles:
     # -- ghosts ----------------------------------------------------------------
     def set_ghost_count(self, k: int):
         self.reserve(self.n_owned + k)
-        self.n_ghost = k
+        if k != self.n_ghost:
+            self.n_ghost = k
+            self._views_changed()
 
     def __repr__(self):
         return (f"Particles(dim={self.dim}, owned={self.n_owned}, "

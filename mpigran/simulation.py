@@ -5,8 +5,9 @@ The step is a recipe (design property 4, docs/architecture.md):
     scheme(evaluate, after_stage)      # predictor-corrector / Heun, 2 evaluations
     events(particles, walls)           # the scene's one-off actions (the collapse's gate)
     sinks.apply(particles)             # granular particles inside a sink leave (owned rows only)
-    halo.migrate()                     # particles to their spatial owner (neighbour ranks)
-    dt = global_min(local_dt)          # one reduction, with the guard flags
+    dt = global_min(local_dt)          # one reduction, with the guard flags, posted before
+    halo.migrate()                     # particles to their spatial owner (neighbour ranks), and
+                                       # waited for after it (after the MLS filter on its steps)
     output / checkpoint if due
 
 Collaborators get narrow interfaces: scene state and events act on particles and
@@ -33,7 +34,7 @@ from .scenes import setup_scene
 from .scenes.base import build_particles
 from .sinks import Sinks
 from .particles import GRANULAR
-from .timestep import StabilityError, global_dt
+from .timestep import StabilityError, finish_global_dt, global_dt, start_global_dt
 
 
 class Simulation:
@@ -70,6 +71,7 @@ class Simulation:
         self.n_rebalances = 0
         self.next_out = 0.0
         self.v_max = None                      # global max granular speed after the last step
+        self._mls_period = self.num["regularise_period"] * scene.h / self.num["c"]   # s (0: by steps)
         self.wall_speed = 0.0                  # bound of any wall particle's speed (m/s)
 
     def restore(self, path):
@@ -103,6 +105,15 @@ class Simulation:
     def _global_dt(self, extra_flags=()):
         dt, self.dt_rule, self.v_max, flags = global_dt(self.p, self.scene, self.job, self.material, self.reducer,
                                                         self._fastest()[1], self.step, extra_flags)
+        return dt, flags
+
+    def _start_global_dt(self, bad):
+        """The step's one reduction (dt, guard and signal flags), posted."""
+        return start_global_dt(self.p, self.scene, self.job, self.material, self.reducer,
+                               self._fastest()[1], (float(bad is not None), float(self.signals.raised)))
+
+    def _finish_global_dt(self, started):
+        dt, self.dt_rule, self.v_max, flags = finish_global_dt(started, self.scene, self.job, self.step)
         return dt, flags
 
     def _fastest(self):
@@ -160,20 +171,27 @@ class Simulation:
             moved = True
         if self.sinks:
             self.sinks.apply(self.p)
+        mls = self.scene.material == "granular" and self.scene.momentum and filter_due(
+            self.t, dt, self.step, self._mls_period, self.num["regularise_interval"])
+        if not mls:
+            # the guards and the next dt are maxima over particles, whichever rank holds them:
+            # reduce them while the migration's messages travel (one wait for both)
+            bad = check_state(self.p, self.scene, self.job, self.step)
+            started = self._start_global_dt(bad)
         t0 = time.perf_counter()
         self.halo.migrate(self.p, anywhere=moved)      # neighbour ranks only, unless moved
         t0 = self.evaluate.timers.add("halo", t0)
+        if not mls:
+            self.dt, flags = self._finish_global_dt(started)
         par = self.job["parallel"]
         if self.decomp.rebalance(self.ctx, self.halo, self.p, self.step,
                                  par["rebalance_check_interval"], par["rebalance_threshold"]):
             self.n_rebalances += 1
             self.evaluate.timers.add("rebalance", t0)
-        if self.scene.material == "granular" and self.scene.momentum and filter_due(
-                self.t, dt, self.step, self.num["regularise_period"] * self.scene.h / self.num["c"],
-                self.num["regularise_interval"]):
+        if mls:                       # the filter changes sigma_h, which the next dt reads
             self.n_mls_skipped = self.evaluate.regularise(self.p)
-        bad = check_state(self.p, self.scene, self.job, self.step)
-        self.dt, flags = self._global_dt((float(bad is not None), float(self.signals.raised)))
+            bad = check_state(self.p, self.scene, self.job, self.step)
+            self.dt, flags = self._finish_global_dt(self._start_global_dt(bad))
         if flags[0] > 0:
             if bad is not None:
                 self.log.error(f"[rank {self.ctx.rank}] {bad}", all_ranks=True)

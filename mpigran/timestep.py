@@ -63,9 +63,23 @@ def global_dt(p, scene, job, material, reducer, v_loc, step, extra_flags=()):
 
     Returns (dt, limiting rule, global max granular speed from ``v_loc``, reduced flags).
     """
+    return finish_global_dt(start_global_dt(p, scene, job, material, reducer, v_loc, extra_flags),
+                            scene, job, step)
+
+
+def start_global_dt(p, scene, job, material, reducer, v_loc, extra_flags=()):
+    """``global_dt``'s local part and its reduction, posted (``finish_global_dt`` completes it).
+    Every reduced value is a max over particles, so it does not matter which rank holds
+    which particle: the reduction may be posted before a migration and finished after it."""
+    dt_loc, rule, info = local_dt(p, scene, job["numerics"], material)
+    buf = np.array([-dt_loc, info.get("c_state", 0.0), v_loc, *extra_flags], dtype=np.float64)
+    return reducer.start_max(buf), rule
+
+
+def finish_global_dt(started, scene, job, step):
+    handle, rule = started
     num = job["numerics"]
-    dt_loc, rule, info = local_dt(p, scene, num, material)
-    red = reducer.max(np.array([-dt_loc, info.get("c_state", 0.0), v_loc, *extra_flags], dtype=np.float64))
+    red = handle.wait()
     dt = -red[0]
     if scene.momentum:
         check_wave_speed(num, red[1])

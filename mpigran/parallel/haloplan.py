@@ -130,6 +130,20 @@ class NeighbourPlan:
         self.send_ranks = np.unique(self.pair_rank[self.pair_rank != self.rank])
         self.recv_ranks = _senders_to(lo, hi, shifts, zero_shift, self.rank, self.radius)
         self.self_images = bool(np.any(self.pair_rank == self.rank))
+        # the halo build's per-step bookkeeping, fixed for these boxes: destinations in
+        # send order (the others, then me), and the sources (recv_ranks and me) in rank
+        # order with the positions of the others' counts and of mine in that order
+        self.ranks_and_me = np.concatenate((self.send_ranks, [self.rank])).astype(np.int64)
+        srcs = np.concatenate((self.recv_ranks, [self.rank])).astype(np.int64)
+        order = np.argsort(srcs, kind="stable")
+        pos = np.empty(len(srcs), dtype=np.int64)
+        pos[order] = np.arange(len(srcs))
+        self.ranks_and_me_sorted = srcs[order]
+        self.others_pos, self.me_pos = pos[:-1], int(pos[-1])
+        # the per-step migration's arguments: this rank's box, the periodic axes
+        self.box_lo_me = np.ascontiguousarray(boxes[self.rank, 0], dtype=np.float64)
+        self.box_hi_me = np.ascontiguousarray(boxes[self.rank, 1], dtype=np.float64)
+        self.periodic = np.ascontiguousarray(np.any(shifts != 0.0, axis=0))
 
     @property
     def n_pairs(self):
@@ -139,6 +153,13 @@ class NeighbourPlan:
         return (f"NeighbourPlan(rank={self.rank}, radius={self.radius:g}, "
                 f"send={self.send_ranks.tolist()}, recv={self.recv_ranks.tolist()}, "
                 f"pairs={self.n_pairs})")
+
+
+@njit(cache=True)
+def _grown(a, cap):
+    out = np.empty(cap, dtype=a.dtype)
+    out[: a.shape[0]] = a
+    return out
 
 
 @njit(cache=True, fastmath=False)
@@ -175,36 +196,34 @@ def halo_send_pairs(x, box_lo, box_hi, shifts, pair_rank, pair_shift, self_rank,
                 if not e2 <= out2:                 # NaN positions count as outside
                     out2 = e2 if e2 == e2 else np.inf
                 break
+    # one pass over (pair, candidate), the hits appended (growing by 2x: no second
+    # pass to count them first); the same distance test, in the same order
+    cap = max(nc, 16)
+    dest = np.empty(cap, dtype=np.int64)
+    shift = np.empty(cap, dtype=np.int64)
+    row = np.empty(cap, dtype=np.int64)
     y = np.empty(dim)
-    counts = np.zeros(npair, dtype=np.int64)
-    for q in range(npair):
-        d = pair_rank[q]
-        s = pair_shift[q]
-        for c in range(nc):
-            i = cand[c]
-            for a in range(dim):
-                y[a] = x[i, a] + shifts[s, a]
-            if _box_dist2(y, box_lo[d], box_hi[d]) <= r2:
-                counts[q] += 1
-    m = counts.sum()
-    dest = np.empty(m, dtype=np.int64)
-    shift = np.empty(m, dtype=np.int64)
-    row = np.empty(m, dtype=np.int64)
     k = 0
     for q in range(npair):
-        if counts[q] == 0:
-            continue
         d = pair_rank[q]
         s = pair_shift[q]
+        lo_d = box_lo[d]
+        hi_d = box_hi[d]
         for c in range(nc):
             i = cand[c]
             for a in range(dim):
                 y[a] = x[i, a] + shifts[s, a]
-            if _box_dist2(y, box_lo[d], box_hi[d]) <= r2:
+            if _box_dist2(y, lo_d, hi_d) <= r2:
+                if k == cap:
+                    cap *= 2
+                    dest = _grown(dest, cap)
+                    shift = _grown(shift, cap)
+                    row = _grown(row, cap)
                 dest[k] = d
                 shift[k] = s
                 row[k] = i
                 k += 1
+    dest, shift, row = dest[:k].copy(), shift[:k].copy(), row[:k].copy()
     return dest, shift, row, out2
 
 

@@ -19,11 +19,39 @@ others to take the general path without a global collective.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from . import transfer
 
 TAG_MIGRATE = 7201
 TAG_MIGRATE_COUNTS = 7202
+
+
+@njit(cache=True, fastmath=False)
+def wrap_and_leavers(x, lo, hi, periodic, box_lo, box_hi):
+    """Wrap x [n, dim] in place into [lo, hi) along the periodic axes (Domain.wrap's
+    arithmetic: x - floor((x - lo) / L) L, then - L where round-off left x == hi), and
+    return the rows outside the half-open box [box_lo, box_hi) (non-finite ones too):
+    one pass instead of a chain of numpy temporaries, for the per-step migration."""
+    n, dim = x.shape
+    for a in range(dim):
+        if periodic[a]:
+            L = hi[a] - lo[a]
+            for i in range(n):
+                v = x[i, a]
+                v = v - np.floor((v - lo[a]) / L) * L
+                if v >= hi[a]:
+                    v -= L
+                x[i, a] = v
+    out = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        for a in range(dim):
+            if not (box_lo[a] <= x[i, a] < box_hi[a]):
+                out[m] = i
+                m += 1
+                break
+    return out[:m]
 
 
 def migrate(ctx, domain, decomp, p, plan=None):
@@ -34,13 +62,20 @@ def migrate(ctx, domain, decomp, p, plan=None):
     recv_messages, collectives (1 for the Alltoall, else 0).
     """
     x = p.owned("x")                                    # [particle, dim], view
-    domain.wrap(x)
     me = ctx.rank
     if plan is None:
+        domain.wrap(x)
         owner = decomp.owner_of(x)                      # [particle]
+        rows = np.flatnonzero(owner != me)
+        dest = owner[rows]
     else:
-        owner = decomp.owner_among(x, np.concatenate(([me], plan.send_ranks)))
-    bad = np.flatnonzero(owner < 0)
+        # per step: wrap and find the rows outside my box in one pass; only those are
+        # looked up among the plan's neighbour boxes (the owner of the others is me)
+        rows = wrap_and_leavers(x, domain.lo, domain.hi, plan.periodic,
+                                plan.box_lo_me, plan.box_hi_me)
+        dest = (decomp.owner_among(x[rows], plan.send_ranks) if len(rows) and len(plan.send_ranks)
+                else np.full(len(rows), -1, dtype=np.int64))
+    bad = rows[dest < 0]
     if len(bad):
         if plan is not None:
             where = decomp.owner_of(x[bad])
@@ -61,41 +96,51 @@ def migrate(ctx, domain, decomp, p, plan=None):
              "collectives": 0}
     if ctx.size == 1:              # one owner: wrapping was all there is to do
         return stats
-    leaving = owner != me
-    rows = np.flatnonzero(leaving)
-    order = np.argsort(owner[rows], kind="stable")      # by dest, then row
-    rows, dest = rows[order], owner[rows][order]
+    order = np.argsort(dest, kind="stable")             # by dest, then row
+    rows, dest = rows[order], dest[order]
+    comm, reqs = ctx.comm, []
     if plan is None:
         dests = np.arange(ctx.size)
         send_counts = np.bincount(dest, minlength=ctx.size).astype(np.int64)
         srcs = dests
-        recv_counts = transfer.alltoall_counts(ctx.comm, send_counts)
+        recv_counts = transfer.alltoall_counts(comm, send_counts)
         stats["messages"] = stats["recv_messages"] = ctx.size - 1
         stats["collectives"] = 1
     else:
         dests, srcs = plan.send_ranks, plan.recv_ranks
         send_counts = (np.searchsorted(dest, dests, "right")
                        - np.searchsorted(dest, dests, "left")).astype(np.int64)
-        recv_counts = transfer.neighbour_counts(ctx.comm, dests, send_counts, srcs,
-                                                TAG_MIGRATE_COUNTS)
+        # the counts and the data go out together: one round of messages, not two
+        recv_counts, reqs = transfer.start_neighbour_counts(comm, dests, send_counts, srcs,
+                                                            TAG_MIGRATE_COUNTS)
         stats["messages"], stats["recv_messages"] = len(dests), len(srcs)
     fields = list(p.names)
     row_b = transfer.row_nbytes(p, fields)
 
-    bounds = np.concatenate(([0], np.cumsum(send_counts)))
     sends, nbytes = [], 0
-    for k, d in enumerate(dests):
-        r = rows[bounds[k]: bounds[k + 1]]
-        if len(r) == 0:
-            continue
-        buf = np.empty(len(r) * row_b, dtype=np.uint8)
-        nbytes += transfer.pack_into(buf, [p.owned(f)[r] for f in fields])
-        sends.append((int(d), buf))
+    if len(rows):
+        bounds = np.concatenate(([0], np.cumsum(send_counts)))
+        for k, d in enumerate(dests):
+            r = rows[bounds[k]: bounds[k + 1]]
+            if len(r) == 0:
+                continue
+            buf = np.empty(len(r) * row_b, dtype=np.uint8)
+            nbytes += transfer.pack_into(buf, [p.owned(f)[r] for f in fields])
+            sends.append((int(d), buf))
+    reqs += transfer.post(comm, sends, (), TAG_MIGRATE)
+    if plan is not None:
+        transfer.waitall(reqs[: len(srcs)])               # the counts have arrived
     recvs = [(int(s), np.empty(int(c) * row_b, dtype=np.uint8), int(c))
              for s, c in zip(srcs, recv_counts) if c > 0 and s != me]
-    transfer.waitall(transfer.post(ctx.comm, sends, [r[:2] for r in recvs], TAG_MIGRATE))
+    reqs += transfer.post(comm, (), [r[:2] for r in recvs], TAG_MIGRATE)
+    transfer.waitall(reqs)
 
-    p.keep_owned(~leaving)
+    if len(rows):
+        keep = np.ones(p.n_owned, dtype=bool)
+        keep[rows] = False
+        p.keep_owned(keep)
+    else:
+        p.clear_ghosts()
     if recvs:
         parts = []
         for s, buf, cnt in recvs:

@@ -23,6 +23,27 @@ def _allreduce(ctx, x, op):
     return out[()] if scalar else out
 
 
+def _iallreduce(ctx, x, op):
+    """A posted MPI_Iallreduce of float64 ``x`` (1-D): a handle whose ``wait()`` returns the
+    result (the same numbers Allreduce gives)."""
+    work = np.array(x, dtype=np.float64, order="C")
+    out = np.empty_like(work)
+    return _PendingReduce(ctx.comm.Iallreduce(work, out, op=op), work, out)
+
+
+class _PendingReduce:
+    __slots__ = ("req", "work", "out")
+
+    def __init__(self, req, work, out):
+        self.req, self.work, self.out = req, work, out     # work: alive until completion
+
+    def wait(self):
+        if self.req is not None:
+            self.req.Wait()
+            self.req = None
+        return self.out
+
+
 class Reducer:
     """min / max / sum over all ranks of scalars or small arrays (elementwise)."""
 
@@ -34,6 +55,12 @@ class Reducer:
 
     def max(self, x):
         return _allreduce(self.ctx, x, MPI.MAX)
+
+    def start_max(self, x):
+        """``max`` of a float64 vector, posted: ``handle.wait()`` gives it. Work (e.g. the
+        migration's messages) can go in between; every rank posts its reductions in the same
+        order, as for the blocking ones."""
+        return _iallreduce(self.ctx, x, MPI.MAX)
 
     def sum(self, x):
         return _allreduce(self.ctx, x, MPI.SUM)

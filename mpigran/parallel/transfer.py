@@ -35,6 +35,18 @@ def neighbour_counts(comm, send_ranks, send_counts, recv_ranks, tag):
     return recv
 
 
+def start_neighbour_counts(comm, send_ranks, send_counts, recv_ranks, tag):
+    """``neighbour_counts`` posted, not waited for: (recv [r] int64, requests). The first
+    len(recv_ranks) requests are the receives; the array is valid once they completed."""
+    send = np.ascontiguousarray(send_counts, dtype=np.int64).reshape(-1)
+    recv = np.zeros(len(recv_ranks), dtype=np.int64)
+    reqs = [comm.Irecv([recv[k: k + 1], MPI.INT64_T], source=int(src), tag=tag)
+            for k, src in enumerate(recv_ranks)]
+    reqs += [comm.Isend([send[k: k + 1], MPI.INT64_T], dest=int(dst), tag=tag)
+             for k, dst in enumerate(send_ranks)]
+    return recv, reqs
+
+
 def row_nbytes(p, fields):
     """Bytes per particle row for ``fields`` of Particles ``p``."""
     total = 0

@@ -70,52 +70,57 @@ class GranularMaterial:
         self.damping = self.igs and mat.get("igs_damping", 0.0) > 0.0
         self.filtered = self.damping and mat.get("igs_damping_cutoff", 0.0) > 0.0
         self._no_damp = np.zeros((0, 6))
-
-    def update(self, p):
-        if self.igs:
-            from ..materials.unified import constitutive_update_igs
-            if self.filtered:
-                sd, dsd = p.owned("sdamp"), p.owned("dsdamp")
-            else:
-                sd = dsd = self._no_damp
-            constitutive_update_igs(p.owned("sigma_h"), p.owned("igs"), sd, p.owned("L"), p.owned("rho"),
-                                    self.rho_s, self.prm, p.owned("dsigma_h"), p.owned("digs"), dsd,
-                                    p.owned("sigma"))
-        else:
-            from ..materials.unified import constitutive_update
-            constitutive_update(p.owned("sigma_h"), p.owned("L"), p.owned("rho"), self.rho_s,
-                                self.prm, p.owned("dsigma_h"), p.owned("sigma"))
-        # sigma_v of this evaluation, so that after the update the total stress can be
-        # rebuilt from the new sigma_h (outputs then show sigma at t^{n+1}, not mid-step)
-        from .particle_loops import viscous_part
-        n = p.n_owned
-        if getattr(self, "_sv_buf", None) is None or len(self._sv_buf) < n:
-            self._sv_buf = np.empty((n + n // 4 + 16, 6))
-        self.sigma_v = self._sv_buf[:n]
-        viscous_part(p.owned("sigma"), p.owned("sigma_h"), self.sigma_v)
-
-    def after_stage(self, p):
-        if self.k_a is None:
-            from ..materials.hypoplastic import apply_tension_cutoff
-            self.counts["tension_cutoff"] += int(apply_tension_cutoff(
-                p.owned("sigma_h"), self.mat["p_tol"], self.mat["p_seed"]))
-        else:
-            from ..materials.hypoplastic import apply_rankine_cutoff
-            clipped, reset = apply_rankine_cutoff(p.owned("sigma_h"), self.mat["p_tol"],
-                                                  self.mat["p_seed"], self.k_a)
-            self.counts["tension_cutoff"] += int(clipped + reset)
-            self.counts["cutoff_seed_resets"] += int(reset)
-        from .particle_loops import cap_density_and_total_stress
-        sv = getattr(self, "sigma_v", None)
-        rebuild = sv is not None and len(sv) == p.n_owned     # else: no evaluation yet, caps only
-        n_lo, n_hi = cap_density_and_total_stress(
-            p.owned("rho"), self.rho_min, self.rho_max, p.owned("sigma_h"),
-            sv if rebuild else p.owned("sigma_h"), p.owned("kind"), p.owned("sigma"), rebuild)
-        self.counts["cap_e_max"] += int(n_lo)
-        self.counts["cap_e_min"] += int(n_hi)
+        self._sv_buf = None
+        self.sigma_v = None
+        # the kernels of this material, looked up once (twice per step each); importing
+        # compiles nothing: Numba compiles or loads a kernel at its first call
+        from ..materials import hypoplastic, unified
+        from . import particle_loops
+        self._update = unified.constitutive_update_igs if self.igs else unified.constitutive_update
+        self._viscous_part = particle_loops.viscous_part
+        self._caps = particle_loops.cap_density_and_total_stress
+        self._cutoff = hypoplastic.apply_tension_cutoff if self.k_a is None else hypoplastic.apply_rankine_cutoff
+        self._p_tol, self._p_seed = mat["p_tol"], mat["p_seed"]
         if self.igs:
             from ..materials.intergranular import clip_intergranular
-            self.counts["igs_clipped"] += int(clip_intergranular(p.owned("igs"), self.mat["igs_R"]))
+            self._clip_igs, self._igs_R = clip_intergranular, mat["igs_R"]
+
+    def update(self, p):
+        own = p.owned
+        if self.igs:
+            if self.filtered:
+                sd, dsd = own("sdamp"), own("dsdamp")
+            else:
+                sd = dsd = self._no_damp
+            self._update(own("sigma_h"), own("igs"), sd, own("L"), own("rho"), self.rho_s, self.prm,
+                         own("dsigma_h"), own("digs"), dsd, own("sigma"))
+        else:
+            self._update(own("sigma_h"), own("L"), own("rho"), self.rho_s, self.prm,
+                         own("dsigma_h"), own("sigma"))
+        # sigma_v of this evaluation, so that after the update the total stress can be
+        # rebuilt from the new sigma_h (outputs then show sigma at t^{n+1}, not mid-step)
+        n = p.n_owned
+        if self._sv_buf is None or len(self._sv_buf) < n:
+            self._sv_buf = np.empty((n + n // 4 + 16, 6))
+        self.sigma_v = self._sv_buf[:n]
+        self._viscous_part(own("sigma"), own("sigma_h"), self.sigma_v)
+
+    def after_stage(self, p):
+        own, counts = p.owned, self.counts
+        if self.k_a is None:
+            counts["tension_cutoff"] += int(self._cutoff(own("sigma_h"), self._p_tol, self._p_seed))
+        else:
+            clipped, reset = self._cutoff(own("sigma_h"), self._p_tol, self._p_seed, self.k_a)
+            counts["tension_cutoff"] += int(clipped + reset)
+            counts["cutoff_seed_resets"] += int(reset)
+        sv = self.sigma_v
+        rebuild = sv is not None and len(sv) == p.n_owned     # else: no evaluation yet, caps only
+        n_lo, n_hi = self._caps(own("rho"), self.rho_min, self.rho_max, own("sigma_h"),
+                                sv if rebuild else own("sigma_h"), own("kind"), own("sigma"), rebuild)
+        counts["cap_e_max"] += int(n_lo)
+        counts["cap_e_min"] += int(n_hi)
+        if self.igs:
+            counts["igs_clipped"] += int(self._clip_igs(own("igs"), self._igs_R))
 
     def relaxation_time(self):
         """The low-passed damping's filter time (s; the explicit step must stay below it), or inf."""

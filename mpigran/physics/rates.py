@@ -34,6 +34,7 @@ from .particle_loops import add_gravity
 from .walls import wall_set
 
 GHOST_FIELDS = ["x", "v", "rho", "m", "kind", "id"]
+_STAGE_FIELDS = ("x", "v", "rho")              # what a later evaluation of a step refreshes
 
 
 def pair_skin(dt, speed, h, shift, max_radius):
@@ -82,6 +83,12 @@ class RateEvaluator:
         # the scene's wall bodies (a scene without walls gets hooks that do nothing)
         self.walls = wall_set(scene.walls, scene.dim, scene.h, self.gravity, halo, self.timers,
                               numerics["wall_repulsion"], numerics)
+        # the job's numerics of every evaluation, read once
+        self._renorm = numerics["renormalise"]
+        self._det_min, self._cond_max = numerics["renorm_det_min"], numerics["renorm_cond_max"]
+        self._c, self._alpha_av, self._beta_av = numerics["c"], numerics["alpha_av"], numerics["beta_av"]
+        self._alpha_na, self._na_walls = numerics["alpha_non_affine"], numerics["non_affine_walls"]
+        self._sigma_fields = ("sigma", "L") if self._alpha_na > 0 else ("sigma",)
         self.diffusion = None         # numerics.delta_stress: diffusion of sigma_h (physics/stress_diffusion.py)
         if "grad_sigma_h" in scene.fields:
             from .stress_diffusion import StressDiffusion
@@ -109,7 +116,7 @@ class RateEvaluator:
     def _pairs_for(self, p):
         """(pi, pj): a fresh half list (halo built first) or this step's list (ghosts refreshed)."""
         if self._reuse:
-            self.halo.refresh(p, ["x", "v", "rho"])     # images get their periodic shift
+            self.halo.refresh(p, _STAGE_FIELDS)          # images get their periodic shift
             return self._pi, self._pj
         radius = self.radius + (self._skin or 0.0)
         self.halo.build(p, GHOST_FIELDS, radius)
@@ -143,9 +150,8 @@ class RateEvaluator:
         pass1(pi, pj, p.x, p.v, p.m, p.rho, self.h, n, self.A, self.Lt, self.G, self._vol)
         t0 = tm.add("rates", t0)
         M = self.M
-        if self.num["renormalise"]:
-            self.n_fallback = renormalise(self.A, self.num["renorm_det_min"],
-                                          self.num["renorm_cond_max"], M, self.fallback)
+        if self._renorm:
+            self.n_fallback = renormalise(self.A, self._det_min, self._cond_max, M, self.fallback)
         else:
             M[...] = np.eye(self.dim)
             self.n_fallback = 0
@@ -164,15 +170,14 @@ class RateEvaluator:
         t0 = tm.add("constitutive", t0)
         if not sc.momentum:
             return
-        recon = self.num["alpha_non_affine"] > 0
-        self.halo.refresh(p, ["sigma", "L"] if recon else ["sigma"])
+        recon = self._alpha_na > 0
+        self.halo.refresh(p, self._sigma_fields)
         t0 = tm.add("halo", t0)
         t0 = self.walls.stress(p, t, t0)               # dummy stresses, ghosts refreshed
         dv = p.owned("dv")
-        momentum(pi, pj, p.x, p.v, p.m, p.rho, p.sigma, self.num["c"], self.h,
-                 self.num["alpha_av"], self.num["beta_av"], n, dv, p.L if recon else None,
-                 self.num["alpha_non_affine"],
-                 na_kind=None if self.num["non_affine_walls"] else p.kind)
+        momentum(pi, pj, p.x, p.v, p.m, p.rho, p.sigma, self._c, self.h,
+                 self._alpha_av, self._beta_av, n, dv, p.L if recon else None, self._alpha_na,
+                 na_kind=None if self._na_walls else p.kind)
         t0 = tm.add("rates", t0)
         t0 = self.walls.repulse(p, dv, t0)
         add_gravity(dv, self.gravity, kind)     # walls / imposed particles do not accelerate

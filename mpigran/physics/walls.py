@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..particles import WALL
 from .wall_traction import NO_NORMALS
@@ -106,6 +107,25 @@ class _NoWalls:
 NO_WALLS = _NoWalls()
 
 
+@njit(cache=True, fastmath=False)
+def group_kinds(kind, ids, lo, hi, body_group, out):
+    """out [group, row] = kind, except that a WALL row whose id lies in no body of that group
+    ([lo, hi) per body, body_group its group) is _OTHER_BODY there."""
+    for p in range(kind.shape[0]):
+        k = kind[p]
+        if k != WALL:
+            for g in range(out.shape[0]):
+                out[g, p] = k
+            continue
+        mine = -1
+        for b in range(lo.shape[0]):
+            if lo[b] <= ids[p] < hi[b]:
+                mine = body_group[b]
+                break
+        for g in range(out.shape[0]):
+            out[g, p] = k if g == mine else _OTHER_BODY
+
+
 def wall_set(bodies, dim, h, gravity, halo, timers, repulsion, numerics=None):
     """``numerics``: the job's [numerics] (c, alpha_av, beta_av, alpha_non_affine), which a
     frictional wall needs for the viscous part of its force (docs/walls.md §3.3)."""
@@ -132,6 +152,11 @@ class WallSet:
         for b in bodies:
             groups.setdefault((b.motion, b.r0, b.strength, b.p1, b.p2, b.friction), []).append(b)
         self.groups = list(groups.values())     # [[WallBody]] sharing motion, constants and friction
+        flat = [(b, g) for g, group in enumerate(self.groups) for b in group]
+        self._body_lo = np.array([b.ids[0] for b, _ in flat], dtype=np.int64)   # [body] id ranges
+        self._body_hi = np.array([b.ids[1] for b, _ in flat], dtype=np.int64)
+        self._body_group = np.array([g for _, g in flat], dtype=np.int64)
+        self._kbuf = {}                   # slot -> [group, row] kinds of _kinds
         self._wi = self._wj = np.empty(0, np.int32)   # wall-granular pair sub-list
         self._ww = np.empty(0)
         self._g_tiled = None
@@ -157,19 +182,20 @@ class WallSet:
         if self.frictional and numerics is None:
             raise ValueError("a frictional wall needs the job's numerics (wall_set(..., numerics))")
 
-    def _kinds(self, kind, ids):
-        """Per group, the kind array in which only that group's walls are WALL."""
+    def _kinds(self, kind, ids, slot="owned"):
+        """Per group, the kind array in which only that group's walls are WALL: rows of a
+        reused [group, row] buffer, filled in one pass. ``slot`` names the buffer: "all" for
+        the evaluation's kinds (owned + ghost rows, kept in ``_kind`` until the next
+        evaluation), "owned" for the calls on owned rows in between."""
         if len(self.groups) == 1:
             return [kind]
-        out = []
-        for group in self.groups:
-            k = kind.copy()
-            mine = np.zeros(len(ids), dtype=bool)
-            for b in group:
-                mine |= b.holds(ids)
-            k[(kind == WALL) & ~mine] = _OTHER_BODY
-            out.append(k)
-        return out
+        n = len(kind)
+        buf = self._kbuf.get(slot)
+        if buf is None or buf.shape[1] < n:
+            buf = self._kbuf[slot] = np.empty((len(self.groups), n + n // 4 + 16), dtype=kind.dtype)
+        out = buf[:, :n]
+        group_kinds(kind, ids, self._body_lo, self._body_hi, self._body_group, out)
+        return list(out)
 
     def _check_normals(self, p):
         """A frictional body needs unit normals n_wall on its wall particles (once per run)."""
@@ -203,7 +229,7 @@ class WallSet:
             self._ww = np.empty(len(pi))
         nw = self._bnd.wall_pairs(pi, pj, p.x, self.h, p.kind, self._wi, self._wj, self._ww)
         self.pairs = self._wi[:nw], self._wj[:nw], self._ww[:nw]
-        self._kind = self._kinds(p.kind, p.id)
+        self._kind = self._kinds(p.kind, p.id, "all")
         wi, wj, ww = self.pairs
         if self.frictional:
             if not self._checked:

@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 
 from .fields import PlotError, field
 from .pictures import select_index
@@ -13,14 +14,15 @@ from .pictures import select_index
 PV_ARRAYS = {"speed": "speed", "pressure": "p", "void_ratio": "e"}   # fields ParaView has as arrays
 
 
-def pvbatch_command():
-    """[xvfb-run -a] pvbatch, or None when ParaView is not installed."""
+def pvbatch_command(attempt=0):
+    """[xvfb-run -a] pvbatch, or None when ParaView is not installed. ``attempt`` moves the
+    display search's start, so a retry does not meet the same half-started Xvfb again."""
     exe = shutil.which("pvbatch")
     if exe is None:
         return None
     if not os.environ.get("DISPLAY") and shutil.which("xvfb-run"):
         # -a alone starts its search at :99 and races with concurrent xvfb-runs: start elsewhere
-        return ["xvfb-run", "-a", "-n", str(100 + os.getpid() % 5000), exe]
+        return ["xvfb-run", "-a", "-n", str(100 + (os.getpid() + 977 * attempt) % 5000), exe]
     return [exe]
 
 
@@ -29,8 +31,10 @@ def run_pvbatch(args, timeout=300, attempts=3):
     an Xvfb that is not accepting connections yet ("bad X server connection") or one that dies
     under it (SIGABRT, exit 134): try again. The environment is os.environ, not the C environment
     of a process whose MPI singleton has set PMIx variables: pvbatch is an MPI program too."""
-    for _ in range(attempts):
-        res = subprocess.run(pvbatch_command() + [*map(str, args)], capture_output=True, text=True,
+    for k in range(attempts):
+        if k:
+            time.sleep(1.0)                # let the loaded machine settle before the next Xvfb
+        res = subprocess.run(pvbatch_command(k) + [*map(str, args)], capture_output=True, text=True,
                              timeout=timeout, env=dict(os.environ))
         if "bad X server connection" not in res.stderr and res.returncode not in (134, -6):
             break

@@ -50,3 +50,19 @@ def test_a_body_with_its_own_motion(tmp_path, monkeypatch):
     assert np.isclose(dz.max(), up * t_moved, rtol=1e-9)   # the gate (parked at t = 0 as before)
     assert (np.isclose(dz, 0.0, atol=1e-15) | np.isclose(dz, up * t_moved, rtol=1e-9)).all()
     assert (np.isclose(dz, 0.0, atol=1e-15)).sum() > 0     # floor and back wall did not move
+
+
+def test_group_kinds_masks_the_other_groups_walls():
+    """Per group, a WALL row of a body of another group becomes _OTHER_BODY, a WALL row
+    of no body too (it belongs to no group), and non-WALL rows keep their kind."""
+    from mpigran.particles import GRANULAR, WALL
+    from mpigran.physics.walls import _OTHER_BODY, group_kinds
+    kind = np.array([GRANULAR, WALL, WALL, WALL, GRANULAR, WALL], dtype=np.int8)
+    ids = np.array([0, 10, 20, 30, 11, 99], dtype=np.int64)
+    lo = np.array([10, 30, 20], dtype=np.int64)      # bodies [10, 15), [30, 35) in group 0, [20, 25) in group 1
+    hi = np.array([15, 35, 25], dtype=np.int64)
+    out = np.empty((2, len(kind)), dtype=np.int8)
+    group_kinds(kind, ids, lo, hi, np.array([0, 0, 1], dtype=np.int64), out)
+    O = _OTHER_BODY
+    assert out[0].tolist() == [GRANULAR, WALL, O, WALL, GRANULAR, O]
+    assert out[1].tolist() == [GRANULAR, O, WALL, O, GRANULAR, O]
