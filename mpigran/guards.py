@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .particles import GRANULAR
+from .physics.particle_loops import fastest_granular
 
 CHECKED = ("x", "v", "rho", "sigma_h")
 _NONE = np.zeros((0, 1))
@@ -35,16 +35,7 @@ def state_ok(x, v, rho, sigma_h, kind, v_max, lo, hi, bounded):
     no x outside [lo, hi] along the ``bounded`` axes. One pass instead of six."""
     if not (_all_finite(x) and _all_finite(v) and _all_finite(rho) and _all_finite(sigma_h)):
         return False
-    m = -1.0
-    for p in range(kind.shape[0]):
-        if kind[p] != GRANULAR:
-            continue
-        s = 0.0
-        for d in range(v.shape[1]):
-            s += v[p, d] * v[p, d]
-        if s > m:
-            m = s
-    if kind.shape[0] > 0 and m >= 0.0 and math.sqrt(m) > v_max:
+    if kind.shape[0] > 0 and fastest_granular(v, kind)[1] > v_max:
         return False
     for a in range(x.shape[1]):
         if not bounded[a]:

@@ -25,12 +25,7 @@ def alltoall_counts(comm, send_counts):
 def neighbour_counts(comm, send_ranks, send_counts, recv_ranks, tag):
     """Row counts from each of ``recv_ranks`` [r] int64, sending send_counts[k] to
     send_ranks[k] (zeros too: the receiver waits for one message from each)."""
-    send = np.ascontiguousarray(send_counts, dtype=np.int64).reshape(-1)
-    recv = np.zeros(len(recv_ranks), dtype=np.int64)
-    reqs = [comm.Irecv([recv[k: k + 1], MPI.INT64_T], source=int(src), tag=tag)
-            for k, src in enumerate(recv_ranks)]
-    reqs += [comm.Isend([send[k: k + 1], MPI.INT64_T], dest=int(dst), tag=tag)
-             for k, dst in enumerate(send_ranks)]
+    recv, reqs = start_neighbour_counts(comm, send_ranks, send_counts, recv_ranks, tag)
     MPI.Request.Waitall(reqs)
     return recv
 
