@@ -9,6 +9,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True, fastmath=False)
+def wrap_periodic(x, lo, hi, periodic):
+    """Wrap x [n, dim] in place into [lo, hi) along the ``periodic`` [dim] axes:
+    x - floor((x - lo) / L) L, then - L where round-off left x == hi."""
+    for a in range(x.shape[1]):
+        if periodic[a]:
+            L = hi[a] - lo[a]
+            for i in range(x.shape[0]):
+                v = x[i, a]
+                v = v - np.floor((v - lo[a]) / L) * L
+                if v >= hi[a]:
+                    v -= L
+                x[i, a] = v
 
 
 @dataclass(frozen=True)
@@ -36,13 +52,8 @@ class Domain:
 
     def wrap(self, x):
         """Wrap positions x [n, dim] into [lo, hi) along periodic axes, in place."""
-        for a, per in enumerate(self.periodic):
-            if per:
-                L = self.hi[a] - self.lo[a]
-                xa = x[:, a]
-                xa -= np.floor((xa - self.lo[a]) / L) * L
-                # floor can leave xa == hi by round-off
-                xa[xa >= self.hi[a]] -= L
+        if any(self.periodic):
+            wrap_periodic(x, self.lo, self.hi, np.array(self.periodic))
         return x
 
     def to_dict(self):

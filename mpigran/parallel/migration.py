@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..domain import wrap_periodic
 from . import transfer
 
 TAG_MIGRATE = 7201
@@ -29,20 +30,11 @@ TAG_MIGRATE_COUNTS = 7202
 
 @njit(cache=True, fastmath=False)
 def wrap_and_leavers(x, lo, hi, periodic, box_lo, box_hi):
-    """Wrap x [n, dim] in place into [lo, hi) along the periodic axes (Domain.wrap's
-    arithmetic: x - floor((x - lo) / L) L, then - L where round-off left x == hi), and
-    return the rows outside the half-open box [box_lo, box_hi) (non-finite ones too):
-    one pass instead of a chain of numpy temporaries, for the per-step migration."""
+    """Wrap x [n, dim] in place into [lo, hi) along the periodic axes (``wrap_periodic``,
+    the arithmetic of Domain.wrap), and return the rows outside the half-open box
+    [box_lo, box_hi) (non-finite ones too): one pass, for the per-step migration."""
+    wrap_periodic(x, lo, hi, periodic)
     n, dim = x.shape
-    for a in range(dim):
-        if periodic[a]:
-            L = hi[a] - lo[a]
-            for i in range(n):
-                v = x[i, a]
-                v = v - np.floor((v - lo[a]) / L) * L
-                if v >= hi[a]:
-                    v -= L
-                x[i, a] = v
     out = np.empty(n, dtype=np.int64)
     m = 0
     for i in range(n):

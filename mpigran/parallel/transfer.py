@@ -3,7 +3,7 @@
 A message to one rank holds, for each field in a fixed order, the selected
 rows of that field as one contiguous block; the receiver knows the fields and
 the row count, so it can unpack without any header. Row counts go first:
-``neighbour_counts`` (one int64 message to and from each plan neighbour, the
+``start_neighbour_counts`` (one int64 message to and from each plan neighbour, the
 per-step path) or ``alltoall_counts`` (every rank, after new boxes).
 """
 from __future__ import annotations
@@ -22,17 +22,11 @@ def alltoall_counts(comm, send_counts):
     return recv
 
 
-def neighbour_counts(comm, send_ranks, send_counts, recv_ranks, tag):
-    """Row counts from each of ``recv_ranks`` [r] int64, sending send_counts[k] to
-    send_ranks[k] (zeros too: the receiver waits for one message from each)."""
-    recv, reqs = start_neighbour_counts(comm, send_ranks, send_counts, recv_ranks, tag)
-    MPI.Request.Waitall(reqs)
-    return recv
-
-
 def start_neighbour_counts(comm, send_ranks, send_counts, recv_ranks, tag):
-    """``neighbour_counts`` posted, not waited for: (recv [r] int64, requests). The first
-    len(recv_ranks) requests are the receives; the array is valid once they completed."""
+    """Row counts from each of ``recv_ranks`` [r] int64, sending send_counts[k] to
+    send_ranks[k] (zeros too: the receiver waits for one message from each), posted, not
+    waited for: (recv, requests). The first len(recv_ranks) requests are the receives;
+    ``recv`` is valid once they completed."""
     send = np.ascontiguousarray(send_counts, dtype=np.int64).reshape(-1)
     recv = np.zeros(len(recv_ranks), dtype=np.int64)
     reqs = [comm.Irecv([recv[k: k + 1], MPI.INT64_T], source=int(src), tag=tag)
