@@ -218,7 +218,8 @@ def wall_pairs(pi, pj, x, h, kind, out_i, out_j, out_w):
 
     Writes (i, j, W_ij) of those pairs; the wall kernels then loop over this
     short list instead of every pair (W is only needed here, so it is not
-    stored for the full list).
+    stored for the full list). Writes at most len(out_i) of them and returns the
+    full count, so the caller sizes the buffers to the wall pairs, not to the list.
     """
     dim = x.shape[1]
     r2max = 4.0 * h * h           # the list may hold pairs of a skin beyond 2h
@@ -232,8 +233,9 @@ def wall_pairs(pi, pj, x, h, kind, out_i, out_j, out_w):
             r2 = pair_r2(x, i, j)
             if r2 >= r2max:
                 continue
-            out_i[n] = i
-            out_j[n] = j
-            out_w[n] = w_c6(math.sqrt(r2), h, dim)
+            if n < out_i.shape[0]:
+                out_i[n] = i
+                out_j[n] = j
+                out_w[n] = w_c6(math.sqrt(r2), h, dim)
             n += 1
     return n

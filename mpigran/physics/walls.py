@@ -224,10 +224,11 @@ class WallSet:
 
     def velocity(self, p, pi, pj, t, t0):
         """Dummy velocities about each body's motion (no-slip, or stick/slip), then pushed to the ghosts."""
-        if len(self._wi) < len(pi):
-            self._wi, self._wj = np.empty(len(pi), np.int32), np.empty(len(pi), np.int32)
-            self._ww = np.empty(len(pi))
         nw = self._bnd.wall_pairs(pi, pj, p.x, self.h, p.kind, self._wi, self._wj, self._ww)
+        if nw > len(self._wi):         # sized to the wall pairs (a few % of the list), 1.25x to grow
+            cap = nw + nw // 4 + 16
+            self._wi, self._wj, self._ww = np.empty(cap, np.int32), np.empty(cap, np.int32), np.empty(cap)
+            nw = self._bnd.wall_pairs(pi, pj, p.x, self.h, p.kind, self._wi, self._wj, self._ww)
         self.pairs = self._wi[:nw], self._wj[:nw], self._ww[:nw]
         self._kind = self._kinds(p.kind, p.id, "all")
         wi, wj, ww = self.pairs

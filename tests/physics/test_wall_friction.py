@@ -481,3 +481,19 @@ def test_sliding_layer_rank_invariant(tmp_path):
     each field's largest value."""
     rel = B.rank_difference(tmp_path, (25, 200), 200)
     assert max(rel.values()) <= 1e-10, rel
+
+
+def test_wall_pairs_buffers_sized_to_the_wall_pairs():
+    """A buffer shorter than the wall pairs gets a prefix and the full count back (the caller
+    then grows it to that count: physics/walls.py sizes it to the wall pairs, not the list)."""
+    rng = np.random.default_rng(4)
+    x = rng.uniform(0.0, 10 * H, (400, 2))
+    kind = np.where(x[:, 1] < 2 * H, WALL, GRANULAR).astype(np.int8)
+    full = wall_pair_list(x, kind)
+    n = len(full[0])
+    assert 0 < n < len(find_pairs(x, len(x), 2 * H)[0])
+    pi, pj = find_pairs(x, len(x), 2 * H)
+    wi, wj, ww = np.empty(n // 3, np.int32), np.empty(n // 3, np.int32), np.empty(n // 3)
+    assert bnd.wall_pairs(pi, pj, x, H, kind, wi, wj, ww) == n
+    assert np.array_equal(wi, full[0][:n // 3]) and np.array_equal(wj, full[1][:n // 3])
+    assert np.array_equal(ww, full[2][:n // 3])
