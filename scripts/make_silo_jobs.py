@@ -76,6 +76,15 @@ stop_jammed = 0.2     # s: an arch over the orifice (at D <= ~6 dx, docs/method/
 """
 
 
+def silo_width(D, dx=0.004, base=0.16):
+    """The 2-D silo's width: base, or wider where the rate could feel the walls: W >= 2.5 D and
+    W >= D + 30 dx (Mankoc et al. 2007, in grains; here in dx), the orifice centred on the
+    lattice ((W - D) / 2 a whole number of dx)."""
+    need = max(base, 2.5 * D, D + 30 * dx)
+    k = math.ceil(round((need - D) / (2 * dx), 9))
+    return round(D + 2 * k * dx, 9)
+
+
 def silo2d(D, W=0.16, H_fill=0.12, T=0.024, dx=0.004, wall_height=None, note=""):
     c = 0.5 * W
     Hw = wall_height or round(H_fill * 1.5, 6)
@@ -196,9 +205,11 @@ def main():
     for D in (0.016, 0.020, 0.024, 0.032, 0.040, 0.048):
         # wide orifices need a taller fill: the window ends at 2.5 D of fill (Beverloo et al. 1961)
         tall = D >= 0.032
-        files[os.path.join(sub, f"silo2d_D{D * 1e3:g}.toml")] = silo2d(
-            D, H_fill=0.2 if tall else 0.12,
-            note="\n# Filled 0.2 m: the fill must stay above 2.5 D over the analysis window." if tall else "")
+        W = silo_width(D)
+        note = "\n# Filled 0.2 m: the fill must stay above 2.5 D over the analysis window." if tall else ""
+        if W > 0.16:
+            note += f"\n# {W:g} m wide: the width must be >= 2.5 D and >= D + 30 dx (Mankoc et al. 2007)."
+        files[os.path.join(sub, f"silo2d_D{D * 1e3:g}.toml")] = silo2d(D, W=W, H_fill=0.2 if tall else 0.12, note=note)
     files[os.path.join(sub, "silo2d_D24_wide.toml")] = silo2d(
         0.024, W=0.24, note="\n# The wide check: 0.24 m instead of 0.16 m (Mankoc et al. 2007: the rate must not change).")
     files[os.path.join(sub, "silo2d_D24_tall.toml")] = silo2d(
