@@ -34,11 +34,16 @@ chi = 1.0             # without the MLS filter chi changes the time step alone: 
 c = 40.0
 
 [time]
-t_end = {t_end}       # s: ~70 % of the fill out at the Beverloo rate with C = {C} ({C_note})
+t_end = {t_end}       # s: {t_note}
 
 [output]
 interval = {interval}
 """
+
+
+def _common(t_end, interval, C, C_note):
+    return COMMON.format(t_end=t_end, interval=interval,
+                         t_note=f"~70 % of the fill out at the Beverloo rate with C = {C} ({C_note})")
 
 
 def _pts(p):
@@ -112,7 +117,7 @@ wall_layers = 4
 [[fill]]
 name = "grain"
 box = [[0.0, 0.0], [{W:.6g}, {H_fill:.6g}]]
-{_walls_and_outlet(left, right, [(a, -T), (b, 0.0)], -0.08, [(a - 0.004, -0.5 * T), (b + 0.004, -0.5 * T)], stop)}""" + COMMON.format(t_end=t_end, interval=0.05, C=0.45, C_note="measured 0.4-0.5 in 2-D at D = 24 mm")
+{_walls_and_outlet(left, right, [(a, -T), (b, 0.0)], -0.08, [(a - 0.004, -0.5 * T), (b + 0.004, -0.5 * T)], stop)}""" + _common(t_end, 0.05, C=0.45, C_note="measured 0.4-0.5 in 2-D at D = 24 mm")
 
 
 def hopper2d(D, W=0.16, H_fill=0.12, T=0.024, half_angle=30.0, dx=0.004):
@@ -148,7 +153,7 @@ box = [[0.0, 0.0], [{W:.6g}, {H_fill:.6g}]]
 [[fill]]
 name = "funnel"
 polygon = {_pts(funnel)}
-{_walls_and_outlet(left, right, [(a, zb - T), (b, zb)], zb - 0.08, [(a - 0.004, zb - 0.5 * T), (b + 0.004, zb - 0.5 * T)], 0.6)}""" + COMMON.format(t_end=t_end, interval=0.05, C=0.45, C_note="measured 0.4-0.5 in 2-D at D = 24 mm")
+{_walls_and_outlet(left, right, [(a, zb - T), (b, zb)], zb - 0.08, [(a - 0.004, zb - 0.5 * T), (b + 0.004, zb - 0.5 * T)], 0.6)}""" + _common(t_end, 0.05, C=0.45, C_note="measured 0.4-0.5 in 2-D at D = 24 mm")
 
 
 def silo3d(D, R=0.04, T=0.02, H_fill=0.05, dx=0.005, meshes="geometry"):
@@ -191,7 +196,87 @@ below = -0.06
 orifice = [[{-r - 0.004:.6g}, 0.0, {-0.5 * T:.6g}], [{r + 0.004:.6g}, 0.0, {-0.5 * T:.6g}]]
 stop_fraction = 0.6
 stop_jammed = 0.2
-""" + COMMON.format(t_end=t_end, interval=0.05, C=0.5, C_note="3-D: ~0.58 for sand, Nedderman 1992")
+""" + _common(t_end, 0.05, C=0.5, C_note="3-D: ~0.58 for sand, Nedderman 1992")
+
+
+# The quarter silo (3-D Beverloo series): one silo wide enough for the largest orifice, 2 R >= D + 30 dx
+# (Mankoc et al. 2007) and >= 2.5 D, between two free-slip symmetry planes x = 0 and y = 0 (a quarter of
+# the particles); filled high enough that the level stays above 2.5 D through the rate window.
+QUARTER = {"R": 0.1, "T": 0.02, "H_fill": 0.15, "H_wall": 0.17, "dx": 0.005, "window": (0.25, 0.75),
+           "z_sink": -0.045}
+
+
+def silo3d_quarter(D, meshes="../geometry"):
+    q = QUARTER
+    R, T, dx = q["R"], q["T"], q["dx"]
+    r = 0.5 * D
+    ta, tb = q["window"]
+    z_sink = q["z_sink"]        # 2.5 h below the floor's underside: the jet is in free fall there
+    return f"""# 3-D flat-bottomed cylindrical silo, orifice D = {D * 1e3:g} mm, as a quarter between two symmetry planes
+# (issue 18, docs/method/scenes.md §10): inner radius {R:g} m (2 R >= D + 30 dx and >= 2.5 D for D <= 50 mm),
+# wall and floor {T:g} m thick (>= 2h), filled {q["H_fill"]:g} m high; the planes x = 0 and y = 0 are free-slip walls
+# (friction 0) down to the sink, so the run holds a quarter of the silo and the analysis reports the
+# whole silo's mass and rate (symmetry_planes = 2). A plug closes the orifice until t = 0; particles
+# {-z_sink:g} m below the floor leave. The rate is measured from {ta:g} to {tb:g} s (a silo this wide would take
+# seconds to empty by 10 %: rate_window). Coarse: dx = {dx * 1e3:g} mm, D = {D / dx:g} dx.
+# Meshes by scripts/make_silo_mesh.py --quarter, this file by scripts/make_silo_jobs.py.
+[scene]
+kind = "geometry"
+dim = 3
+dx = {dx}
+h_over_dx = 2.0
+domain_lo = [{-T - dx:.6g}, {-T - dx:.6g}, {z_sink - 0.015:.6g}]
+domain_hi = [{R + T + dx:.6g}, {R + T + dx:.6g}, {q["H_wall"] + dx:.6g}]
+settle_time = 0.05
+wall_layers = 4
+
+[[fill]]
+name = "grain"
+mesh_file = "{meshes}/silo3d_q_R{R * 1e3:g}_fill.stl"
+
+[[walls]]
+name = "silo"
+mesh_file = "{meshes}/silo3d_q_R{R * 1e3:g}_D{D * 1e3:g}mm.stl"     # quarter wall + floor with the orifice: one closed body
+
+[[walls]]
+name = "symmetry_x"   # the plane x = 0
+box = [[{-T:.6g}, {-T:.6g}, {z_sink - 0.005:.6g}], [0.0, {R + T:.6g}, {q["H_wall"]:.6g}]]
+friction = 0.0        # free slip: the symmetry plane
+
+[[walls]]
+name = "symmetry_y"   # the plane y = 0
+box = [[0.0, {-T:.6g}, {z_sink - 0.005:.6g}], [{R + T:.6g}, 0.0, {q["H_wall"]:.6g}]]
+friction = 0.0
+
+[[walls]]
+name = "plug"
+box = [[0.0, 0.0, {-T:.6g}], [{r:.6g}, {r:.6g}, 0.0]]     # minus the silo: the orifice's points
+removed_at = 0.0
+
+[[sinks]]
+name = "outlet"
+below = {z_sink:g}
+orifice = [[{-0.5 * T:.6g}, 0.0001, {-0.5 * T:.6g}], [{r + 0.004:.6g}, 0.0001, {-0.5 * T:.6g}]]   # from the plane x = 0: half of D
+symmetry_planes = 2
+rate_window = [{ta:g}, {tb:g}]
+stop_jammed = 0.2
+""" + COMMON.format(t_end=tb, interval=0.05, t_note="the end of the rate window")
+
+
+def quarter_meshes(Ds, out):
+    """The quarter silo's meshes (one per orifice) and its fill, by scripts/make_silo_mesh.py."""
+    import subprocess
+    import sys
+    q = QUARTER
+    tool = os.path.join(ROOT, "scripts", "make_silo_mesh.py")
+    for i, D in enumerate(Ds):
+        args = [sys.executable, tool, "--quarter", "--radius", f"{q['R']}", "--wall", f"{q['T']}",
+                "--height", f"{q['H_wall']}", "--orifice", f"{D}", "--floor", f"{q['T']}",
+                "--out", os.path.join(out, f"silo3d_q_R{q['R'] * 1e3:g}_D{D * 1e3:g}mm.stl")]
+        if i == 0:
+            args += ["--fill-out", os.path.join(out, f"silo3d_q_R{q['R'] * 1e3:g}_fill.stl"),
+                     "--fill-height", f"{q['H_fill']}"]
+        subprocess.run(args, check=True)
 
 
 def main():
@@ -214,9 +299,11 @@ def main():
         0.024, W=0.24, note="\n# The wide check: 0.24 m instead of 0.16 m (Mankoc et al. 2007: the rate must not change).")
     files[os.path.join(sub, "silo2d_D24_tall.toml")] = silo2d(
         0.024, H_fill=0.24, note="\n# The clepsydra check: filled twice as high; the rate must not change.")
-    files[os.path.join(a.out, "silo3d.toml")] = silo3d(0.025)
-    for D in (0.020, 0.030):
-        files[os.path.join(sub, f"silo3d_D{D * 1e3:g}.toml")] = silo3d(D, meshes="../geometry")
+    files[os.path.join(a.out, "silo3d.toml")] = silo3d(0.025)      # the STL example (too narrow for a rate)
+    quarter_D = (0.030, 0.040, 0.050)
+    for D in quarter_D:
+        files[os.path.join(sub, f"silo3d_q_D{D * 1e3:g}.toml")] = silo3d_quarter(D)
+    quarter_meshes(quarter_D, os.path.join(a.out, "geometry"))
     for path, text in files.items():
         with open(path, "w") as fh:
             fh.write(text)

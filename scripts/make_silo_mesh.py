@@ -7,7 +7,8 @@
 
 The solid is the L-shaped (r, z) profile (a floor ring from the orifice's
 radius to the outer radius, the wall up to ``height``) revolved about z with
-``sections`` facets (trimesh.creation.revolve): centred on x = y = 0, the floor's
+``sections`` facets per turn (trimesh.creation.revolve; ``--quarter``: only x, y >= 0, the cut
+faces capped, for a run between two symmetry planes): centred on x = y = 0, the floor's
 top face at z = 0, the floor from z = -floor to 0. Lengths in metres.
 ``--fill-out`` also writes the inside (r < radius, 0 < z < fill height, default
 the wall's height) with the same facets, for a [[fill]] region; a lower fill
@@ -32,6 +33,8 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="STL file to write")
     ap.add_argument("--fill-out", help="also write the inside as a closed STL")
     ap.add_argument("--fill-height", type=float, help="height of the inside mesh, m (default --height)")
+    ap.add_argument("--quarter", action="store_true",
+                    help="only the x >= 0, y >= 0 quarter (for a run between two symmetry planes), cut faces capped")
     a = ap.parse_args(argv)
     sys.path.insert(0, ROOT)
     from mpigran.geometry.mesh import mesh_defects
@@ -40,14 +43,15 @@ def main(argv=None):
     if a.sections < 3:
         ap.error("--sections must be at least 3")
     try:
-        meshes = [(a.out, silo_mesh(a.radius, a.wall, a.height, a.orifice, a.floor, a.sections))]
+        meshes = [(a.out, silo_mesh(a.radius, a.wall, a.height, a.orifice, a.floor, a.sections,
+                                       a.quarter))]
     except ValueError as e:
         ap.error(str(e))
     if a.fill_out:
         h = a.height if a.fill_height is None else a.fill_height
         if not h > 0.0:
             ap.error("--fill-height must be positive")
-        meshes.append((a.fill_out, interior_mesh(a.radius, h, a.sections)))
+        meshes.append((a.fill_out, interior_mesh(a.radius, h, a.sections, a.quarter)))
     for path, mesh in meshes:
         why = mesh_defects(mesh)
         if why:

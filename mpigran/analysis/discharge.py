@@ -9,6 +9,9 @@ Mankoc et al. 2007); at least MIN_SPAN of the mass must pass in it, else no rate
 W is the slope of a least-squares line through M(t) there; constancy is the ratio of the
 slopes over the first and second halves of the window (1 = a clepsydra: the rate does not
 depend on the height of the fill).
+A sink's ``rate_window`` [t_a, t_b] replaces that window by one in time (a 3-D silo 30 dx wide
+empties too slowly to reach 10 %): the level must stay above LEVEL_D x D through it. With
+``symmetry_planes`` n the run is 1/2^n of the silo: masses and rates are reported x 2^n.
 Without sinks the analysis reports the granular body's motion only (front, kinetic energy).
 """
 from __future__ import annotations
@@ -95,6 +98,19 @@ def steady_rate(t, mass, m0, start=START_FRACTION, end=END_FRACTION):
     return w, r2, (w1 / w2 if w2 else None), float(t[a]), float(t[b])
 
 
+def steady_rate_between(t, mass, ta, tb):
+    """(W, r2, W_first_half / W_second_half, t_a, t_b) over the records in [ta, tb] (a sink's
+    ``rate_window``), or Nones for the rate if fewer than 7 records or nothing left there."""
+    a, b = int(np.searchsorted(t, ta)), int(np.searchsorted(t, tb, side="right")) - 1
+    if a >= len(t) or b - a < 6 or not mass[b] > mass[a]:
+        return None, None, None, (float(t[a]) if a < len(t) else None), (float(t[b]) if b >= 0 else None)
+    w, r2 = _slope(t[a:b + 1], mass[a:b + 1])
+    mid = (a + b) // 2
+    w1, _ = _slope(t[a:mid + 1], mass[a:mid + 1])
+    w2, _ = _slope(t[mid:b + 1], mass[mid:b + 1])
+    return w, r2, (w1 / w2 if w2 else None), float(t[a]), float(t[b])
+
+
 def analyse(run_dir, job):
     hist = read_history(run_dir)
     out = {}
@@ -105,8 +121,13 @@ def analyse(run_dir, job):
         out["max_speed_at_end"] = float(hist["max_speed"][-1])
     if "discharged_mass" not in hist or not len(t):
         return out
-    mass = hist["discharged_mass"]                    # kg (kg/m in 2-D)
-    held = hist["granular_mass"]
+    sinks = [sk for sk in job.get("sinks", []) if sk.get("orifice") is not None] or job.get("sinks", [])
+    sink = sinks[0] if sinks else {}
+    # a half or quarter silo between symmetry planes: masses and rates of the whole silo
+    whole = 2.0 ** int(sink.get("symmetry_planes") or 0)
+    out["symmetry_factor"] = whole
+    mass = whole * hist["discharged_mass"]            # kg (kg/m in 2-D)
+    held = whole * hist["granular_mass"]
     m0 = float(held[0] + mass[0])                     # granular mass at the first record
     out["granular_mass_initial"] = m0
     out["discharged_mass_final"] = float(mass[-1])
@@ -116,11 +137,18 @@ def analyse(run_dir, job):
     end = END_FRACTION if f_level is None else min(END_FRACTION, f_level)
     out["orifice_width_m"] = D
     out["window_end_fraction"] = end
-    w, r2, ratio, ta, tb = steady_rate(t, mass, m0, end=end)
+    if sink.get("rate_window") is not None:           # a window in time (a silo too wide to empty far)
+        w, r2, ratio, ta, tb = steady_rate_between(t, mass, *sink["rate_window"])
+        out["rate_window_s"] = list(sink["rate_window"])
+        if w is not None and f_level is not None and np.interp(tb, t, mass) > f_level * m0:
+            out["rate_window_note"] = f"the level fell below {LEVEL_D:g} D in the window: no rate"
+            w = r2 = ratio = None
+    else:
+        w, r2, ratio, ta, tb = steady_rate(t, mass, m0, end=end)
     ia = np.flatnonzero(mass >= START_FRACTION * m0)
     out["jammed_at_s"] = jam_time(t, mass, int(ia[0]))[1] if len(ia) else None
     window = None
-    if ta is not None:
+    if ta is not None and tb is not None:
         fa, fb = (float(np.interp(x, t, mass) / m0) for x in (ta, tb))
         window = {"t_s": [ta, tb], "discharged_fraction": [fa, fb]}
     out.update({"discharge_rate": w, "discharge_rate_r2": r2, "discharge_rate_half_ratio": ratio,

@@ -24,10 +24,11 @@ def job_folder(job):
 
 def orifice_width(job, sink):
     """The width of the opening along a sink's ``orifice`` line between the walls that stay
-    (m, inf if none): the Beverloo D of the run."""
+    (m, inf if none): the Beverloo D of the run (twice the gap where the line starts at a
+    symmetry plane, ``symmetry_planes`` > 0)."""
     from .checks import gap_width
     from .loading import load_shape
     dim = job["scene"]["dim"]
     walls = [load_shape(spec_of(w), dim, job_folder(job), f"[[walls]] {w['name']!r}")
              for w in job["walls"] if w["removed_at"] is None]
-    return gap_width(walls, sink["orifice"])
+    return (2.0 if sink.get("symmetry_planes") else 1.0) * gap_width(walls, sink["orifice"])

@@ -23,20 +23,26 @@ def silo_profile(radius, wall, height, orifice, floor):
     return np.array([[a, -floor], [R, -floor], [R, height], [radius, height], [radius, 0.0], [a, 0.0]])
 
 
-def revolved(profile, sections):
-    """Closed trimesh of the (r, z) polygon ``profile`` [n, 2] (counter-clockwise) revolved about z."""
+def revolved(profile, sections, quarter=False):
+    """Closed trimesh of the (r, z) polygon ``profile`` [n, 2] (counter-clockwise) revolved about z:
+    a full turn, or (``quarter``) from the +x to the +y axis with the two cut faces capped
+    (triangulated by mapbox-earcut), the x >= 0, y >= 0 quarter between symmetry planes.
+    ``sections``: facets per full turn."""
     import trimesh
     closed = np.vstack([profile, profile[:1]])              # revolve closes only a closed line string
-    mesh = trimesh.creation.revolve(closed, sections=int(sections))
+    if quarter:
+        mesh = trimesh.creation.revolve(closed, angle=0.5 * np.pi, cap=True, sections=max(int(sections) // 4, 1))
+    else:
+        mesh = trimesh.creation.revolve(closed, sections=int(sections))
     mesh.merge_vertices()
     return mesh
 
 
-def silo_mesh(radius, wall, height, orifice, floor, sections=48):
+def silo_mesh(radius, wall, height, orifice, floor, sections=48, quarter=False):
     """The silo's solid (floor ring with a central orifice, cylindrical wall) as one closed trimesh."""
-    return revolved(silo_profile(radius, wall, height, orifice, floor), sections)
+    return revolved(silo_profile(radius, wall, height, orifice, floor), sections, quarter)
 
 
-def interior_mesh(radius, height, sections=48):
+def interior_mesh(radius, height, sections=48, quarter=False):
     """The silo's inside, r < radius and 0 < z < height, with the same sections (it meets the wall's facets)."""
-    return revolved(np.array([[0.0, 0.0], [radius, 0.0], [radius, height], [0.0, height]]), sections)
+    return revolved(np.array([[0.0, 0.0], [radius, 0.0], [radius, height], [0.0, height]]), sections, quarter)

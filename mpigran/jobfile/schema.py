@@ -211,6 +211,15 @@ LIST_SECTIONS = {
         "orifice": Key("coords", None, "m", help="a line [[p0], [p1]] across the opening this sink drains, "
                                                   "reaching into the walls on both sides: its width is checked "
                                                   "(>= 4 dx) and reported (the Beverloo D)"),
+        "symmetry_planes": Key("int", 0, "", "[0, 2]",
+                               help="free-slip walls through the orifice's centre that make the run a half (1) "
+                                    "or a quarter (2, 3-D) of the silo: the orifice line then starts at a "
+                                    "symmetry plane, D is twice its gap, and the analysis reports the discharged "
+                                    "mass and rate of the whole silo (2^n x the run's; docs/geometry.md)"),
+        "rate_window": Key("list[float]", None, "s",
+                           help="[t_a, t_b]: the steady discharge rate over these times instead of between 10 % "
+                                "and 60 % of the fill out (a silo too wide to empty that far in a run; the "
+                                "level must stay above 2.5 D through it: analysis/discharge.py)"),
     },
 }
 

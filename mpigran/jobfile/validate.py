@@ -403,6 +403,15 @@ def _derive_lists(chk, job, lists):
                 chk.fail(f"[[{group}]] {i}", "box", f"{it['box']!r}: two corners of {dim} coordinates")
             if it.get("polygon") is not None and dim == 2 and len(it["polygon"][0]) != 2:
                 chk.fail(f"[[{group}]] {i}", "polygon", "vertices [x, z] of 2 coordinates")
+    for i, sk in enumerate(lists["sinks"], 1):
+        where = f"[[sinks]] {i}"
+        if sk["symmetry_planes"] and sk["orifice"] is None:
+            chk.fail(where, "symmetry_planes", "needs an 'orifice' line (from the symmetry plane across the opening)")
+        if sk["symmetry_planes"] > dim - 1:
+            chk.fail(where, "symmetry_planes", f"{sk['symmetry_planes']}: at most {dim - 1} in {dim}-D")
+        w = sk["rate_window"]
+        if w is not None and not (len(w) == 2 and 0.0 <= w[0] < w[1]):
+            chk.fail(where, "rate_window", f"{w!r}: two times [t_a, t_b] with 0 <= t_a < t_b (s)")
 
 
 def resolve(d, name, stem):

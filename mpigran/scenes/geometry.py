@@ -65,9 +65,13 @@ def setup(job):
         orifices = []
         for i, sk in enumerate(job["sinks"], 1):      # the opening a sink drains: >= 4 dx, else no flow
             if sk["orifice"] is not None:
-                orifices.append(check_gap(fixed_walls, sk["orifice"], MIN_GAP_DX * dx * (1.0 - 1e-6),   # 4 dx passes (float32 STL vertices)
-                                          f"[[sinks]] {i} {sk['name']!r} key 'orifice'", "the orifice",
-                                          f"{MIN_GAP_DX:g} dx"))
+                # from a symmetry plane the line crosses half the opening: D = 2 x its gap
+                half = 2.0 if sk["symmetry_planes"] else 1.0
+                orifices.append(half * check_gap(
+                    fixed_walls, sk["orifice"], MIN_GAP_DX * dx / half * (1.0 - 1e-6),   # 4 dx passes (float32 STL vertices)
+                    f"[[sinks]] {i} {sk['name']!r} key 'orifice'",
+                    "the orifice" if half == 1.0 else "the orifice's half (from the symmetry plane)",
+                    f"{MIN_GAP_DX / half:g} dx" + ("" if half == 1.0 else f" (D >= {MIN_GAP_DX:g} dx)")))
         fills = [LatticeRegion(s, dx, origin, exclude=wall_shapes + fill_shapes[:i], where=at)
                  for i, (s, at) in enumerate(zip(fill_shapes, fill_where))]
         walls = [LatticeRegion(s, dx, origin, exclude=wall_shapes[:i],

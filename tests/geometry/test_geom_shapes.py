@@ -104,6 +104,29 @@ def test_committed_silo_mesh_is_closed():
     assert s.measure() == pytest.approx(V, rel=1e-6)
 
 
+def test_quarter_silo_mesh_is_the_closed_quarter_of_the_full_one():
+    """silo_mesh(quarter=True): x, y >= 0, the two cut faces capped (a closed volume), a quarter
+    of the full silo's volume with the same facets; the committed quarter job's D is twice its
+    orifice line's gap (symmetry_planes = 2)."""
+    from mpigran.geometry.jobspec import orifice_width
+    from mpigran.geometry.mesh import mesh_defects
+    from mpigran.geometry.silo import silo_mesh, interior_mesh
+    from mpigran.jobfile import load_job
+    full = silo_mesh(0.1, 0.02, 0.2, 0.04, 0.02, sections=48)
+    q = silo_mesh(0.1, 0.02, 0.2, 0.04, 0.02, sections=48, quarter=True)
+    assert mesh_defects(q) is None or mesh_defects(q) == ""
+    assert q.is_watertight and q.is_winding_consistent and q.is_volume
+    assert np.allclose(q.bounds, [[0, 0, -0.02], [0.12, 0.12, 0.2]], atol=1e-12)
+    assert q.volume == pytest.approx(0.25 * full.volume, rel=1e-9)
+    fill = interior_mesh(0.1, 0.16, sections=48, quarter=True)
+    assert fill.is_volume and fill.volume == pytest.approx(0.25 * interior_mesh(0.1, 0.16).volume, rel=1e-9)
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    job = load_job(os.path.join(root, "jobs", "silo", "silo3d_q_D40.toml"))
+    # the line runs 0.1 mm off the plane y = 0 (not on the wall's face), where the orifice's
+    # 12-facet quarter circle is 3.3e-4 inside its radius
+    assert orifice_width(job, job["sinks"][0]) == pytest.approx(0.04, rel=5e-4)
+
+
 # ----------------------------------------------------------------------------------------- refusals
 
 def test_refuses_missing_files(tmp_path):

@@ -147,6 +147,14 @@ t_end = 0.1
     ('[[walls]]\nname = "w"\nbox = [[0.0, 0.0], [0.1, 0.1]]\npolygon = [[0, 0], [1, 0], [1, 1]]', None,
      "exactly one shape key"),
     ('[[walls]]\nname = "w"\nmotion = "rotate"\nbox = [[-0.02, -0.02], [0.12, 0.0]]', None, "'center'"),
+    ('[[walls]]\nname = "floor"\nbox = [[-0.02, -0.02], [0.12, 0.0]]\n'
+     '[[sinks]]\nname = "out"\nbelow = -0.05\nsymmetry_planes = 1', None, "key 'symmetry_planes': needs an 'orifice'"),
+    ('[[walls]]\nname = "left"\nbox = [[-0.02, -0.02], [0.045, 0.0]]\n'
+     '[[walls]]\nname = "right"\nbox = [[0.075, -0.02], [0.12, 0.0]]\n'
+     '[[sinks]]\nname = "out"\nbelow = -0.05\norifice = [[0.03, -0.01], [0.09, -0.01]]\nsymmetry_planes = 2', None,
+     "at most 1 in 2-D"),
+    ('[[walls]]\nname = "floor"\nbox = [[-0.02, -0.02], [0.12, 0.0]]\n'
+     '[[sinks]]\nname = "out"\nbelow = -0.05\nrate_window = [0.5, 0.2]', None, "key 'rate_window'"),
 ])
 def test_check_refuses_bad_geometry_naming_the_key(tmp_path, walls, fill, needle):
     path = _geometry_job(tmp_path, walls, **({"fill": fill} if fill else {}))
@@ -215,3 +223,18 @@ def test_discharge_stop_rule_ends_the_run(tmp_path):
     frac = s["discharged_mass"] / s["measured"]["granular_mass_initial"]
     assert 0.03 <= frac < 0.06, frac          # stopped at the first recorded step past 3 %
     assert s["t"] < 0.4                        # before t_end
+
+
+def test_rate_window_is_the_slope_over_those_times():
+    """analysis/discharge.steady_rate_between: the slope of M(t) over the records in [t_a, t_b]
+    (a start-up before them does not enter), the half ratio 1 for a steady rate, and no rate
+    over fewer than 7 records."""
+    from mpigran.analysis.discharge import steady_rate_between
+    t = np.linspace(0.0, 1.0, 201)
+    mass = np.where(t < 0.2, 0.5 * t ** 2 / 0.2 * 3.0, 3.0 * (t - 0.1))     # W = 3 after a ramp
+    w, r2, ratio, ta, tb = steady_rate_between(t, mass, 0.3, 0.9)
+    assert w == pytest.approx(3.0, rel=1e-12) and ratio == pytest.approx(1.0, rel=1e-12)
+    assert ta == pytest.approx(0.3) and tb == pytest.approx(0.9) and r2 == pytest.approx(1.0)
+    w0, *_ = steady_rate_between(t, mass, 0.0, 0.9)                      # the ramp inside: lower
+    assert w0 < 3.0
+    assert steady_rate_between(t, mass, 0.3, 0.31)[0] is None
