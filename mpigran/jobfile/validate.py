@@ -337,7 +337,7 @@ def _derive(chk, job, stem):
     sc, mat, out = job["scene"], job["material"], job["output"]
     sc["h"] = sc["h_over_dx"] * sc["dx"]   # smoothing length, m
     if sc.get("span", None) is DERIVED:    # 3-D: the shortest periodic span the halo allows
-        sc["span"] = math.ceil(4.0 * sc["h_over_dx"] - 1e-9) * sc["dx"]
+        sc["span"] = shortest_periodic_length(sc["dx"], sc["h_over_dx"])
     if "theta_deg" in sc:
         sc["theta"] = math.radians(sc["theta_deg"])
     if mat["model"] == "hypoplastic_bagnold":
@@ -412,6 +412,12 @@ def _derive_lists(chk, job, lists):
         w = sk["rate_window"]
         if w is not None and not (len(w) == 2 and 0.0 <= w[0] < w[1]):
             chk.fail(where, "rate_window", f"{w!r}: two times [t_a, t_b] with 0 <= t_a < t_b (s)")
+
+
+def shortest_periodic_length(dx, h_over_dx):
+    """The shortest periodic length the halo allows: the whole number of dx at or above 4h
+    (two kernel support radii; a layer's omitted `span`, the validation's narrowest channel)."""
+    return math.ceil(4.0 * h_over_dx - 1e-9) * dx
 
 
 def resolve(d, name, stem):

@@ -1,11 +1,14 @@
-"""``python -m mpigran.validation [scene ...] [--quick] [--force] [--root DIR] [--docs DIR]``."""
+"""``python -m mpigran.validation [scene ...] [--quick] [--force] [--root DIR] [--docs DIR]``.
+
+Scenes: cases.CASES (incline element collapse drum silo, the 3-D incline3d collapse3d axisymmetric
+drum3d) and stability; none given: all but the 3-D ones (cases.DEFAULT_SCENES, stability)."""
 import argparse
 import json
 import os
 import time
 
 from . import stability
-from .cases import CASES, series_key
+from .cases import AZIMUTHAL_SPREAD, CASES, DEFAULT_SCENES, series_key
 from .report import fmt as f
 from .study import TOP, study
 
@@ -14,12 +17,19 @@ METRIC = {"incline": "surface speed (m/s); error: L2 of v_x(z) vs the model-cons
           "element": "final sigma_xz (Pa; gamma 0.3, annular: t = 0.5 s) vs the stress-point driver",
           "collapse": "final run-out (m) vs its Richardson extrapolation",
           "drum": "flowing depth (m) vs the paper's Table 5",
-          "silo": "steady discharge rate (kg/m/s) vs its Richardson extrapolation over dx"}
+          "silo": "steady discharge rate (kg/m/s) vs its Richardson extrapolation over dx",
+          "incline3d": "3-D: surface speed (m/s); error: L2 of v_x(z) vs the model-consistent profile (target <= 2 % at H/20)",
+          "collapse3d": "3-D plane strain: final run-out (m) vs the 2-D pile at the same dx (target: within 2 %)",
+          "axisymmetric": "3-D: (r_inf - r0)/r0 vs Lube et al. 2004 (a scale, not a target: 22 deg vs ~30 deg)",
+          "drum3d": "3-D slice: flowing depth (m) vs the 2-D drum at the same dx (target: within its scatter)"}
+# secondary metrics shown in the summary though they have no reference (else: with a reference, or times)
+SUMMARY_EXTRAS = {"axisymmetric": ("h_inf / r0", AZIMUTHAL_SPREAD)}
 
 
 def summary_table(results):
     """One row per scene variant (incline angle, drum omega) at its finest completed resolution,
-    then that run's secondary metrics that have a reference (or are times)."""
+    then that run's secondary metrics that have a reference (or are times); a scene without a
+    completed case: one "not run" row."""
     rows = ["| scene | metric | reference | mpigran | error | dx / resolution | wall (s) | ranks |",
             "|---|---|---|---|---|---|---|---|"]
     for scene, (recs, res) in results.items():
@@ -28,6 +38,8 @@ def summary_table(results):
         for r in ok:
             key = r["case"] if r["knob"] == "reference row" else series_key(scene, r["case"])
             groups.setdefault(key, []).append(r)
+        if not groups:
+            rows.append(f"| {scene} | {METRIC[scene]} |  | not run |  |  |  |  |")
         for key in groups:
             fin = min(groups[key], key=lambda r: r["value"] if isinstance(r["value"], float) else 0.0)
             metric = METRIC[scene]
@@ -43,9 +55,30 @@ def summary_table(results):
                         f"{f(fin.get('error'))}" + tail)
             no_primary = fin.get("error") is None or fin["error"] != fin["error"]     # e.g. 26 deg: no flow
             for lab, (v, r_, err) in fin.get("extras", {}).items():
-                if r_ is not None or "time" in lab or (no_primary and scene != "collapse"):
+                if r_ is not None or "time" in lab or lab in SUMMARY_EXTRAS.get(scene, ()) \
+                        or (no_primary and scene not in ("collapse", "collapse3d", "drum3d")):
                     rows.append(f"| {scene} ({fin['case']}) | {lab} | {f(r_)} | {f(v)} | {f(err)}" + tail)
     return "\n".join(rows)
+
+
+def scenes_3d_section():
+    """The 3-D scenes (issue 17 item 5) under the summary: cases, metric, target and estimated
+    wall time, from cases.py and report.py."""
+    from .cases import ESTIMATE_3D_S
+    from .report import TARGET_TEXT
+    rows = ["## The 3-D scenes (issue 17)", "",
+            "`scripts/validate incline3d collapse3d axisymmetric drum3d [--quick]`, one scene at a time (2 ranks; "
+            "the cases run cheapest first and finished ones are reused). Each 3-D case of the incline, channel "
+            "and drum has a 2-D run at the same dx (`2d_*`: the 3-D job's settings but for the dimension).", "",
+            "| scene | cases, full study (cheapest first) | quick | metric | target | estimated wall time |",
+            "|---|---|---|---|---|---|"]
+    for sc, (full_s, quick_s) in ESTIMATE_3D_S.items():
+        names = [", ".join(c["name"] for c in CASES[sc](q)) for q in (False, True)]
+        rows.append(f"| {sc} | {names[0]} | {names[1]} | {METRIC[sc].removeprefix('3-D: ').split(' (target')[0]} | "
+                    f"{TARGET_TEXT.get(sc, 'none: a scale (docs/method/scenes.md §7)')} | "
+                    f"~{full_s / 3600:.1f} h (quick ~{quick_s / 60:.0f} min) |")
+    return "\n".join(rows + ["", "Estimated on the two cores shared with another 2-rank job (alone: about half); "
+                              "the case builders in `mpigran/validation/cases.py` give each case's estimate."])
 
 
 def main(argv=None):
@@ -64,7 +97,7 @@ def main(argv=None):
     ap.add_argument("--root", default=None, help="run folders (default runs/validation[-quick])")
     ap.add_argument("--docs", default=None, help="report folder (default docs/validation[/quick])")
     a = ap.parse_args(argv)
-    scenes = a.scenes or [*CASES, "stability"]
+    scenes = a.scenes or [*DEFAULT_SCENES, "stability"]
     root = a.root or os.path.join(TOP, "runs", "validation-quick" if a.quick else "validation")
     docs = a.docs or os.path.join(TOP, "docs", "validation", "quick" if a.quick else "")
     t0 = time.time()
@@ -95,7 +128,7 @@ def main(argv=None):
                      "Per scene: `<scene>/README.md`, `data.csv`, `work_precision.png`; "
                      "stiff/extreme cases: `stability.md`.\n"
                      + (f"\n**Incomplete**: {n_pending} cases not run yet (see the scene READMEs).\n"
-                        if n_pending else ""))
+                        if n_pending else "") + "\n" + scenes_3d_section() + "\n")
         with open(os.path.join(docs, "results.json"), "w") as fh:
             json.dump({k: v[1] for k, v in results.items()}, fh, indent=1, default=str)
     print(f"scripts/validate: done in {time.time() - t0:.0f} s; report in {docs}")

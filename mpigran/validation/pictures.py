@@ -24,11 +24,14 @@ def scene_picture(scene, records, root, docs_dir):
     run_dir = os.path.join(root, scene, fin["case"]) if fin is not None and root else None
     if run_dir is not None and snapshot_files(run_dir):
         from ..viz.fields import PlotError
-        from ..viz.pictures import plot_snapshot
+        from ..io.reader import open_run
+        from ..viz.pictures import middle_slice, plot_snapshot
+        run = open_run(run_dir)
+        cut = middle_slice(run) if run.read(0, ["x"])["x"].shape[1] == 3 else None   # 3-D: one y layer
         info = None
         for field in dict.fromkeys((FIELD.get(scene, "speed"), "speed")):   # e.g. a run without L: no eta
             try:
-                info = plot_snapshot(run_dir, os.path.join(docs_dir, PICTURE), field)
+                info = plot_snapshot(run_dir, os.path.join(docs_dir, PICTURE), field, slice_=cut)
                 break
             except PlotError:
                 continue

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .cases import AS_ACCURATE, series_key
+from .cases import AS_ACCURATE, CHANNEL_RUNOUT_TARGET, INCLINE3D_L2_TARGET, REF2D, series_key
 
 
 def plot(plt, scene, records, res, path):
@@ -27,7 +27,7 @@ def plot(plt, scene, records, res, path):
     ax[0].set_title("work-precision")
     series = {}
     for r in ok:
-        if r["knob"] in ("dx", "dgamma"):
+        if r["knob"] in ("dx", "dgamma", REF2D):          # a 3-D scene's 2-D runs: their own line
             series.setdefault(series_key(scene, r["case"]), []).append(r)
     for key, g in sorted(series.items()):
         g = sorted(g, key=lambda r: r["value"])
@@ -63,6 +63,21 @@ METRIC_TEXT = {
     "silo": "Steady discharge rate W (kg/m/s: the slope of the discharged mass between 10 % and 60 % of the "
             "fill out) against its Richardson extrapolation over dx at D = 24 mm; over the orifice widths, "
             "the Beverloo fit W = C rho_b sqrt(g) (D - k)^n (n free, and n = 3/2).",
+    "incline3d": f"As the 2-D incline: the L2 error of the steady v_x(z) (every y at once) against the "
+                 f"model-consistent profile, normalised by its surface speed; target (issue 17): "
+                 f"<= {100 * INCLINE3D_L2_TARGET:g} % at H/20. The 2-D layer at the same dx is each 3-D run's "
+                 f"reference (surface speed, L2).",
+    "collapse3d": f"Final run-out of the plane-strain channel against the 2-D pile's at the same dx; target "
+                  f"(issue 17): within {100 * CHANNEL_RUNOUT_TARGET:g} %. Also the 3-D and 2-D series' "
+                  f"Richardson values (from the three dx) and the height at the wall and time to rest "
+                  f"against the 2-D run.",
+    "axisymmetric": "(r_inf - r0)/r0 (r: the largest radius of the deposit + dx/2) against Lube et al. 2004's "
+                    "law, 1.24 a for a < 1.7, 1.6 a^1/2 above: a scale, not a target (their materials ~30 deg, "
+                    "the collapse set 22 deg: it runs further, docs/method/scenes.md §7). Also h_inf/r0, "
+                    "h_inf/h0, the run-out's azimuthal spread over 8 sectors and the time to rest.",
+    "drum3d": "Flowing depth of the 3-D slice against the 2-D drum's at the same dx (the error column), "
+              "and the inclination; target (issue 17): within the 2-D run's scatter, |3-D - 2-D| <= its "
+              "std over the steady snapshots (flowing_depth_std, inclination_std).",
 }
 
 
@@ -91,7 +106,39 @@ SETUP_TEXT = {
     "drum": "Rotating drum (paper 5.3, docs/method/scenes.md §5): R = 0.144 m, half filled, Table 4 sand, settled for 0.1 s "
             "then rotated at omega = 0.5, 1, 2 rad/s (ramped over 0.5 s) for 6 s (`jobs/drum_w*.toml`). Depth and inclination "
             "are means over the snapshots from 1 s after the first avalanche (the steady avalanching regime).",
+    "incline3d": "The incline in 3-D (docs/method/scenes.md §9): the layer of `jobs/incline3d_27_5.toml`, H = 0.03 m, "
+                 "27.5 deg, periodic along the slope and across it (span 8 dx, the shortest the halo allows), "
+                 "`wall_shear = \"none\"` as committed, from rest for 3 s at H/10, H/15, H/20, profiles averaged "
+                 "over the last 5 snapshots; each dx also the 2-D layer (`jobs/incline_27_5.toml` with the 3-D job's "
+                 "`wall_shear`: the 2-D jobs keep \"gravity\"), the same plane-strain problem. Quick: H/10 to 0.5 s "
+                 "(the flow starting, not steady).",
+    "collapse3d": "The paper's pile in a 3-D channel (docs/method/scenes.md §4, §9; `jobs/collapse3d_channel.toml`), "
+                  "periodic across (plane strain) at the shortest periodic width 8 dx (the committed 0.052 m is no "
+                  "whole number of dx at every dx; the width changes the cost, not the plane-strain run), dx 10, 5, "
+                  "4 mm (8 and 6 mm are no whole number of dx in the 0.1 m pile), to 1 s; each dx also the 2-D pile "
+                  "(`jobs/collapse_coarse.toml`, the collapse study's case). Quick: 10 mm to 0.1 s (mid-collapse: "
+                  "plane strain is the 2-D state at every instant).",
+    "axisymmetric": "Axisymmetric column collapse (docs/method/scenes.md §7): r0 = 0.05 m columns of the collapse set "
+                    "(phi = 22 deg) released by lifting their cylinder, a = h0/r0 = 0.5, 1, 2 "
+                    "(`jobs/collapse3d_axisymmetric_a0_5.toml`, `collapse3d_axisymmetric.toml`, "
+                    "`collapse3d_axisymmetric_a2.toml` at dx 5 mm, to 1 s) and a = 1 at dx 10 and 6.25 mm. Quick: "
+                    "`jobs/collapse3d_axisymmetric_quick.toml` (dx 10 mm, h/dx 1.3, to 0.2 s: spreading, not at rest).",
+    "drum3d": "Rotating drum slice (docs/method/scenes.md §5, §9; `jobs/drum3d_w1.toml`): the 2-D drum (R = 0.144 m, "
+              "half filled, omega = 1 rad/s ramped over 0.5 s) repeated along its axis over 8 dx, periodic, at dx 12, "
+              "8, 6 mm to 6 s as the 2-D drum study; each dx also the 2-D drum (`jobs/drum_w1.toml`, the drum "
+              "study's case). Quick: 12 mm to 1.2 s (no avalanche yet: a pipeline check, not a depth).",
 }
+
+
+# scenes whose primary error is against another model or run (the paper's table, the 2-D run,
+# an experimental law): its change over dx is reported, no convergence order
+VERSUS = {"drum": "depth error against Table 5",
+          "collapse3d": "run-out difference from the 2-D pile at the same dx",
+          "drum3d": "depth difference from the 2-D drum at the same dx",
+          "axisymmetric": "(r_inf - r0)/r0 against Lube et al. 2004 (a scale)"}
+TARGET_TEXT = {"incline3d": f"L2 <= {100 * INCLINE3D_L2_TARGET:g} % at H/20",
+               "collapse3d": f"run-out within {100 * CHANNEL_RUNOUT_TARGET:g} % of the 2-D pile at every dx",
+               "drum3d": "depth and inclination within the 2-D run's scatter at every dx"}
 
 
 def fmt(v, digits=4):
@@ -114,8 +161,8 @@ def _result_lines(scene, records, res):
         if k.endswith("_errors_coarse_to_fine"):
             key = k.removesuffix("_errors_coarse_to_fine")
             o = res.get(f"{key}_observed_order")
-            if all(e is None or e != e for e in v) and scene == "silo":
-                continue                                      # a lone dx point (the committed silo job)
+            if all(e is None or e != e for e in v) and scene not in ("incline", "incline3d"):
+                continue               # a lone silo dx point; a 3-D scene's 2-D runs or 3-D runs without them
             if all(e is None or e != e for e in v):          # e.g. 26 deg: the model has no steady flow
                 fin = [r for r in records if series_key(scene, r["case"]) == key and r["status"] == "completed"]
                 sp = {lab: x[0] for r in fin[-1:] for lab, x in r.get("extras", {}).items() if "mean speed" in lab}
@@ -123,8 +170,8 @@ def _result_lines(scene, records, res):
                            f"B = rho g (sin theta - mu_ss cos theta) <= 0); what the run does: "
                            + ", ".join(f"{lab.removeprefix('layer ')} {fmt(x)}" for lab, x in sorted(sp.items())))
                 continue
-            if scene == "drum":        # against the paper: the model's error, not a convergence order
-                out.append(f"- {key}: depth error against Table 5, coarse to fine " + " / ".join(fmt(e) for e in v))
+            if scene in VERSUS:        # against another model or run: not a convergence order
+                out.append(f"- {key}: {VERSUS[scene]}, coarse to fine " + " / ".join(fmt(e) for e in v))
                 continue
             out.append(f"- {key}: error coarse to fine " + " / ".join(fmt(e) for e in v)
                        + (f", observed order {o:.2f} (fitted, not asserted)" if o is not None else ""))
@@ -165,6 +212,31 @@ def _result_lines(scene, records, res):
             if k_.endswith("_rate_change_vs_D24"):
                 out.append(f"- {k_.removesuffix('_rate_change_vs_D24')}: rate {100 * v:+.2f} % against the 0.16 m "
                            f"silo filled 0.16 m (D = 24 mm)")
+    if scene == "collapse3d":
+        for tag, what in (("3d", "3-D channel"), ("2d", "2-D pile")):
+            if f"runout_order_{tag}" in res:
+                out.append(f"- {what}: run-out Richardson value {fmt(res[f'runout_richardson_{tag}'])} m"
+                           + (f", order {res[f'runout_order_{tag}']:.2f}" if res[f"runout_order_{tag}"] else
+                              " (no monotone sequence)"))
+        if res.get("runout_richardson_3d_vs_2d") is not None:
+            out.append(f"- the two Richardson values differ by {100 * res['runout_richardson_3d_vs_2d']:.2f} %")
+    if scene == "axisymmetric":
+        for r in records:
+            if r["status"] == "completed" and r.get("value_measured") is not None:
+                ex = r.get("extras", {})
+                out.append(f"- {r['case']}: (r_inf - r0)/r0 = {fmt(r['value_measured'])} against Lube et al. 2004's "
+                           f"{fmt(r['reference'])} ({100 * (r['value_measured'] / r['reference'] - 1):+.1f} %), "
+                           f"h_inf/r0 {fmt(ex.get('h_inf / r0', (None,))[0])}, azimuthal spread "
+                           f"{fmt(next((x[0] for k, x in ex.items() if 'azimuthal' in k), None))}")
+        for k, v in res.items():
+            if k.endswith("_runout_ratio_richardson"):
+                out.append(f"- {k.removesuffix('_runout_ratio_richardson')}: Richardson value of (r_inf - r0)/r0 over dx "
+                           f"{fmt(v)}")
+    if scene in ("incline3d", "collapse3d", "drum3d"):
+        met, on = res.get("target_met"), ", ".join(res.get("target_cases", []))
+        out.append(f"- issue 17's target ({TARGET_TEXT[scene]}): "
+                   + ("not checked yet (no finished run it applies to)" if met is None
+                      else f"met by {on}" if met else f"**not met** (checked on {on})"))
     if scene == "collapse" and "runout_reference" in res:
         out.append(f"- run-out: reference {fmt(res['runout_reference'])} m ({res['runout_reference_kind']}"
                    + (f", order {res['runout_order']:.2f}" if res.get("runout_order") else "") + "); change "

@@ -14,9 +14,7 @@ import numpy as np
 from ..launch import mpirun_command
 from . import cases as C
 from . import report
-from .cases import AS_ACCURATE, series_key
-
-TOP = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from .cases import AS_ACCURATE, TOP, series_key
 
 
 def reanalyse(case, out):
@@ -179,15 +177,21 @@ def analyse(scene, records):
                 r["extras"][lab] = (v, hw_inf, abs(v - hw_inf) / hw_inf)
     if scene == "silo":
         _silo(records, dx, res)
+    if scene in C.VS_2D:
+        _against_2d(scene, records, res)
+    if scene == "collapse3d":
+        _collapse3d(records, res)
+    if scene == "axisymmetric":
+        _axisymmetric(records, res)
     groups = {}
-    for r in dx:
+    for r in dx + [r for r in records if r["knob"] == C.REF2D and r["status"] == "completed"]:
         groups.setdefault(series_key(scene, r["case"]), []).append(r)   # one series per scene variant
     for key, g in groups.items():
         g = sorted(g, key=lambda r: -r["value"])
         errs = [r["error"] for r in g]
         res[f"{key}_errors_coarse_to_fine"] = errs
         res[f"{key}_observed_order"] = observed_order([r["value"] for r in g], errs)
-        if scene == "drum" and len(g) >= 2:
+        if scene in ("drum", "drum3d") and len(g) >= 2 and all(r["value_measured"] is not None for r in g):
             # the error against the paper is mostly the model's; the discretisation's own share is
             # each run's distance from the finest dx (depth and inclination)
             inc = [r.get("extras", {}).get("surface inclination (deg) vs Table 5", (None,))[0] for r in g]
@@ -230,6 +234,83 @@ def analyse(scene, records):
             ok = [c for c, d in ch.items() if d <= tol[c]]
             res[f"{key}: largest_chi_as_accurate_as_chi{c0:g}"] = max(ok)
     return res
+
+
+def _against_2d(scene, records, res):
+    """Each completed 3-D case (knob dx) against its 2-D reference run (cases.ref2d_name): the
+    figures of cases.VS_2D as secondary metrics; the channel's run-out and the drum's depth also
+    as the case's primary error (issue 17: within 2 %; within the 2-D run's scatter), the
+    incline's primary error staying its own L2 (issue 17: <= 2 % at H/20). ``target_met``: every
+    case the target could be checked on so far meets it (None: none yet; ``target_cases``: which)."""
+    done = {r["case"]: r for r in records if r["status"] == "completed"}
+    verdicts = {}
+    for r in records:
+        if r["knob"] != "dx" or r["status"] != "completed":
+            continue
+        r2 = done.get(C.ref2d_name(r["case"]))
+        m3, m2 = r.get("measured", {}), (r2 or {}).get("measured", {})
+        ex = r.setdefault("extras", {})
+        for lab, (key, relative, replaces) in C.VS_2D[scene].items():
+            ex.pop(replaces, None)
+            ex[lab] = (m3.get(key), m2.get(key), C._rel(m3.get(key), m2.get(key)) if relative else None)
+        if r2 is None:
+            continue
+        if scene in ("collapse3d", "drum3d"):
+            r["reference"], r["error"] = r2["value_measured"], C._rel(r["value_measured"], r2["value_measured"])
+        if scene == "collapse3d" and r["error"] is not None:
+            verdicts[r["case"]] = r["error"] <= C.CHANNEL_RUNOUT_TARGET
+        if scene == "drum3d":
+            # the target: the 2-D run's own scatter over its steady snapshots (its std)
+            for what, key, std in (("depth", "flowing_depth_m", "flowing_depth_std"),
+                                   ("inclination", "inclination_deg", "inclination_std")):
+                v3, v2, sd = m3.get(key), m2.get(key), m2.get(std)
+                q = abs(v3 - v2) / sd if None not in (v3, v2, sd) and sd > 0 else None
+                ex[f"|{what} 3-D - 2-D| / the 2-D run's scatter (std)"] = (q, 1.0, None)
+                if q is not None:
+                    verdicts[r["case"]] = verdicts.get(r["case"], True) and q <= 1.0
+    if scene == "incline3d":
+        # the target is at the committed job's dx (H/20)
+        dx_job = C.job_file(C.INCLINE3D_JOB)["scene"]["dx"]
+        verdicts = {r["case"]: r["error"] <= C.INCLINE3D_L2_TARGET for r in records
+                    if r["knob"] == "dx" and r["status"] == "completed" and r.get("error") is not None
+                    and math.isclose(r["value"], dx_job)}
+    res["target_met"] = all(verdicts.values()) if verdicts else None
+    res["target_cases"] = sorted(verdicts)
+
+
+def _collapse3d(records, res):
+    """The channel: the Richardson value of the 3-D and of the 2-D run-out over dx (as the
+    collapse study's, from the three finest), their difference, each 3-D run against its own."""
+    for tag, knob in (("3d", "dx"), ("2d", C.REF2D)):
+        g = [r for r in records if r["knob"] == knob and r["status"] == "completed" and r.get("value_measured")]
+        if len(g) < 3:
+            continue
+        f_inf, p = richardson([r["value"] for r in g], [r["value_measured"] for r in g])
+        res[f"runout_richardson_{tag}"], res[f"runout_order_{tag}"] = (f_inf if p is not None else None), p
+        if tag == "3d" and p is not None:
+            for r in g:
+                r["extras"]["final run-out (m) vs the 3-D Richardson value"] = (
+                    r["value_measured"], f_inf, C._rel(r["value_measured"], f_inf))
+    if res.get("runout_richardson_3d") and res.get("runout_richardson_2d"):
+        res["runout_richardson_3d_vs_2d"] = C._rel(res["runout_richardson_3d"], res["runout_richardson_2d"])
+
+
+def _axisymmetric(records, res):
+    """(r_inf - r0)/r0 per aspect ratio at its finest dx against Lube et al. 2004, and the a = 1
+    dx series' Richardson value of it (from its three finest runs)."""
+    series = {}
+    for r in records:
+        if r["knob"] == "dx" and r["status"] == "completed" and r.get("value_measured") is not None:
+            series.setdefault(series_key("axisymmetric", r["case"]), []).append(r)
+    for key, g in sorted(series.items()):
+        fin = min(g, key=lambda r: r["value"])
+        res[f"{key}_runout_ratio"], res[f"{key}_lube_2004"] = fin["value_measured"], fin["reference"]
+        if len(g) >= 3:
+            f_inf, p = richardson([r["value"] for r in g], [r["value_measured"] for r in g])
+            res[f"{key}_runout_ratio_richardson"], res[f"{key}_runout_ratio_order"] = (f_inf if p is not None else None), p
+        if len(g) >= 2:
+            two = sorted(g, key=lambda r: r["value"])[:2]
+            res[f"{key}_runout_ratio_change_two_finest"] = C._rel(two[1]["value_measured"], two[0]["value_measured"])
 
 
 def _silo(records, dx, res):
