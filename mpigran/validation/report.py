@@ -98,11 +98,14 @@ SETUP_TEXT = {
                 "that is then removed, run to 1 s (`jobs/collapse_coarse.toml` as committed: chi = 0.5, the "
                 "rest-state keys of docs/rest_state.md, no MLS filter; the chi cases change chi alone). "
                 "Run-out: the toe's outer edge; height: the pile's top within 2 dx of the left wall.",
-    "silo": "2-D flat-bottomed silo (docs/method/scenes.md §10, issue 18): 0.16 m wide, filled 0.16 m high with the "
-            "collapse set (e0 = 0.870, the rest-state keys), walls from polygons, a plug in the orifice removed at t = 0, "
-            "particles leave 8 cm below the floor (`jobs/silo/silo2d_D*.toml`, `jobs/silo2d.toml` = D 24 mm; written "
-            "by `scripts/make_silo_jobs.py`); the wide (0.24 m) and tall (0.32 m fill) checks and a hopper "
-            "(30 deg from the vertical). Discharge W(t): `discharge_D24.png`; the fit: `beverloo.png`.",
+    "silo": "2-D flat-bottomed silo (docs/method/scenes.md §10, issue 18): 0.16 m wide (D = 48 mm: 0.168 m, the "
+            "width rule W >= 2.5 D and >= D + 30 dx), filled 0.12 m high (D >= 32 mm: 0.2 m, so the level stays "
+            "above 2.5 D) with the collapse set (e0 = 0.870, the rest-state keys), walls from polygons, a plug in the "
+            "orifice removed at t = 0, particles leave 8 cm below the floor (`jobs/silo/silo2d_D*.toml`, "
+            "`jobs/silo2d.toml` = D 24 mm; written by `scripts/make_silo_jobs.py`); the wide (0.24 m) and tall "
+            "(0.24 m fill) checks at D = 24 mm and a hopper (30 deg from the vertical). 3-D: a quarter of a silo of "
+            "radius 0.1 m between two free-slip symmetry planes, filled 0.15 m, dx 5 mm, the rate over 0.25-0.75 s "
+            "(`jobs/silo/silo3d_q_D*.toml`). Discharge W(t): `discharge_D24.png`; the fit: `beverloo.png`.",
     "drum": "Rotating drum (paper 5.3, docs/method/scenes.md §5): R = 0.144 m, half filled, Table 4 sand, settled for 0.1 s "
             "then rotated at omega = 0.5, 1, 2 rad/s (ramped over 0.5 s) for 6 s (`jobs/drum_w*.toml`). Depth and inclination "
             "are means over the snapshots from 1 s after the first avalanche (the steady avalanching regime).",
@@ -211,7 +214,7 @@ def _result_lines(scene, records, res):
         for k_, v in res.items():
             if k_.endswith("_rate_change_vs_D24"):
                 out.append(f"- {k_.removesuffix('_rate_change_vs_D24')}: rate {100 * v:+.2f} % against the 0.16 m "
-                           f"silo filled 0.16 m (D = 24 mm)")
+                           f"silo filled 0.12 m (D = 24 mm)")
     if scene == "collapse3d":
         for tag, what in (("3d", "3-D channel"), ("2d", "2-D pile")):
             if f"runout_order_{tag}" in res:

@@ -31,8 +31,9 @@ def test_collapse_deposit_does_not_compact(tmp_path):
     keys: -0.0815 and 1 803 capped particle-stages; with them: -0.0004 and 0). Median speed at
     1.5 s <= 2e-4 m/s (measured 1.3e-4; before 4.2e-3), twice the coarse-grid target for the
     coarser toe. The run-out changes by <= 0.3 dx = 3 mm (the 4 mm job's 1 mm target is 0.25 dx;
-    measured 2.09 mm with e_max = 1.13; 14.2 mm with e_max = 1.5, the session-11 job, where
-    surface grains at that cap slid down the face; docs/rest_state.md §3)."""
+    measured 1.53 mm with the committed e_max = 0.98 (1 rank), 2.09 mm with 1.13; 14.2 mm with
+    e_max = 1.5, the session-11 job, where surface grains at that cap slid down the face;
+    docs/rest_state.md §3)."""
     out = tmp_path / "cq"
     mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_quick.toml"), "--quiet",
                "--set", "time.t_end=1.5", "--set", f"output.path={out}", "--set", "output.plots=false"],
@@ -51,8 +52,8 @@ def test_default_collapse_comes_to_rest(tmp_path):
     """The default job (jobs/collapse_coarse.toml, dx 4 mm) to 1.5 s, issue 14's own targets:
     from 0.6 s on the run-out changes by <= 1 mm, the median void ratio by <= 0.002, no
     particle reaches the e_min cap, and the median speed at 1.5 s is <= 1e-4 m/s. Measured with
-    the committed job (e_max 1.13): -0.003 mm, -0.00023, 0, 3.4e-5 m/s (session 11's job, e_max
-    1.5: 0.57 mm); on the no-slip floor without the stick spring (session 10's job) the run-out
+    the committed job (e_max 0.98, 1 rank): 0.0001 mm, -0.00015, 0, 2.6e-5 m/s (e_max 1.13:
+    -0.003 mm, -0.00023, 0, 3.4e-5 m/s; session 11's job, e_max 1.5: 0.57 mm); on the no-slip floor without the stick spring (session 10's job) the run-out
     grew by 7.26 mm, with a one-particle tip coasting (docs/rest_state.md §3)."""
     out = tmp_path / "cc"
     mpirun(2, ["run", os.path.join(ROOT, "jobs", "collapse_coarse.toml"), "--quiet",
