@@ -43,7 +43,8 @@ def run_case(scene, case, root, force=False, report_only=False, again=False):
     out = os.path.join(root, scene, case["name"])
     spec_file = os.path.join(out, "case.json")
     summ = os.path.join(out, "summary.json")
-    if not force and os.path.exists(summ) and os.path.exists(spec_file):
+    stored = _stored_digest(out)
+    if not force and os.path.exists(summ) and os.path.exists(spec_file) and stored in (None, job_digest(case)):
         with open(spec_file) as fh:
             if json.load(fh) == case:
                 if again:
@@ -64,7 +65,28 @@ def run_case(scene, case, root, force=False, report_only=False, again=False):
                 "message": (res.stderr.strip().splitlines() or ["?"])[-1]}
     with open(spec_file, "w") as fh:
         json.dump(case, fh, indent=1)
+    with open(os.path.join(out, DIGEST), "w") as fh:
+        fh.write(job_digest(case) + "\n")
     return _record(scene, case, summ)
+
+
+DIGEST = "job.sha256"       # in a case's run folder: the digest of the job file it ran
+
+
+def job_digest(case):
+    """sha256 of the case's job file as it is now (not of the files it names: meshes, polygons).
+    A run or a kept record made from other job contents is not reused (a job edited since)."""
+    import hashlib
+    with open(os.path.join(TOP, case["job"]), "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
+
+
+def _stored_digest(out):
+    path = os.path.join(out, DIGEST)
+    if not os.path.exists(path):
+        return None                   # a run folder older than the digest: taken as it is
+    with open(path) as fh:
+        return fh.read().strip()
 
 
 def _record(scene, case, summ, resumed=False):
@@ -77,7 +99,8 @@ def _record(scene, case, summ, resumed=False):
            "ranks": s["ranks"], "particles": s["particles"], "steps": s["steps"],
            "wall_time_s": s["wall_time_s"], "resumed": resumed,
            # when it ran: wall times of runs that shared the cores are not comparable
-           "finished_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime(os.path.getmtime(summ)))}
+           "finished_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime(os.path.getmtime(summ))),
+           "job_sha256": _stored_digest(os.path.dirname(summ))}
     try:
         err, val, ref, unit = C.metric(scene, s)
         rec.update(error=err, value_measured=val, reference=ref, unit=unit, value_se=C.standard_error(scene, s))
@@ -402,11 +425,12 @@ def load_scene(docs, scene):
 
 
 def _kept(previous, case):
-    """The last report's record of ``case`` if it finished with the same settings (records of
-    older reports carry no spec: matched by name), else None."""
+    """The last report's record of ``case`` if it finished with the same settings and the same
+    job file contents (records of older reports carry no spec or digest: matched by name and
+    spec), else None."""
     for r in previous:
         if r.get("case") == case["name"] and r.get("status") == "completed" \
-                and r.get("spec", case) == case:
+                and r.get("spec", case) == case and r.get("job_sha256") in (None, job_digest(case)):
             return dict(r, kept=True, resumed=True)
     return None
 

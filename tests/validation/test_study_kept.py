@@ -36,3 +36,4 @@ def test_records_are_kept_from_the_last_report_when_the_runs_are_gone(tmp_path):
     path.write_text(json.dumps(d))
     recs3, _ = S.study("element", True, str(runs), str(docs), report_only=True)
     assert _names(recs3, "completed") == []
+
