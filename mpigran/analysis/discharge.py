@@ -76,6 +76,15 @@ def level_end_fraction(run_dir, job):
     return max(0.0, 1.0 - LEVEL_D * D / H0), D
 
 
+def _window_rate(t, mass, a, b):
+    """(W, r2, W_first_half / W_second_half, t_a, t_b) of the records a..b (inclusive)."""
+    w, r2 = _slope(t[a:b + 1], mass[a:b + 1])
+    mid = (a + b) // 2
+    w1, _ = _slope(t[a:mid + 1], mass[a:mid + 1])
+    w2, _ = _slope(t[mid:b + 1], mass[mid:b + 1])
+    return w, r2, (w1 / w2 if w2 else None), float(t[a]), float(t[b])
+
+
 def steady_rate(t, mass, m0, start=START_FRACTION, end=END_FRACTION):
     """(W, r2, W_first_half / W_second_half, t_a, t_b) over the steady window, or Nones.
 
@@ -91,11 +100,7 @@ def steady_rate(t, mass, m0, start=START_FRACTION, end=END_FRACTION):
         b = min(b, k)
     if b - a < 6 or mass[b] - mass[a] < MIN_SPAN * m0:
         return None, None, None, float(t[a]), float(t[b])
-    w, r2 = _slope(t[a:b + 1], mass[a:b + 1])
-    mid = (a + b) // 2
-    w1, _ = _slope(t[a:mid + 1], mass[a:mid + 1])
-    w2, _ = _slope(t[mid:b + 1], mass[mid:b + 1])
-    return w, r2, (w1 / w2 if w2 else None), float(t[a]), float(t[b])
+    return _window_rate(t, mass, a, b)
 
 
 def steady_rate_between(t, mass, ta, tb):
@@ -104,11 +109,7 @@ def steady_rate_between(t, mass, ta, tb):
     a, b = int(np.searchsorted(t, ta)), int(np.searchsorted(t, tb, side="right")) - 1
     if a >= len(t) or b - a < 6 or not mass[b] > mass[a]:
         return None, None, None, (float(t[a]) if a < len(t) else None), (float(t[b]) if b >= 0 else None)
-    w, r2 = _slope(t[a:b + 1], mass[a:b + 1])
-    mid = (a + b) // 2
-    w1, _ = _slope(t[a:mid + 1], mass[a:mid + 1])
-    w2, _ = _slope(t[mid:b + 1], mass[mid:b + 1])
-    return w, r2, (w1 / w2 if w2 else None), float(t[a]), float(t[b])
+    return _window_rate(t, mass, a, b)
 
 
 def analyse(run_dir, job):

@@ -22,6 +22,12 @@ def job_folder(job):
     return os.path.dirname(path) if path else os.getcwd()
 
 
+def orifice_share(sink):
+    """The share of the opening a sink's ``orifice`` line crosses: 1/2 where it starts at a
+    symmetry plane (``symmetry_planes`` > 0), else 1; D = its gap / this share."""
+    return 0.5 if sink.get("symmetry_planes") else 1.0
+
+
 def orifice_width(job, sink):
     """The width of the opening along a sink's ``orifice`` line between the walls that stay
     (m, inf if none): the Beverloo D of the run (twice the gap where the line starts at a
@@ -31,4 +37,4 @@ def orifice_width(job, sink):
     dim = job["scene"]["dim"]
     walls = [load_shape(spec_of(w), dim, job_folder(job), f"[[walls]] {w['name']!r}")
              for w in job["walls"] if w["removed_at"] is None]
-    return (2.0 if sink.get("symmetry_planes") else 1.0) * gap_width(walls, sink["orifice"])
+    return gap_width(walls, sink["orifice"]) / orifice_share(sink)

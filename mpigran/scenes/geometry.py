@@ -41,7 +41,7 @@ def _motion(w, dim):
 
 def setup(job):
     from ..geometry import GeometryError, LatticeRegion, check_gap, check_inside, load_shape
-    from ..geometry.jobspec import job_folder, spec_of
+    from ..geometry.jobspec import job_folder, orifice_share, spec_of
     from ..physics.walls import wall_body
     sc, mat = job["scene"], job["material"]
     dim, dx = sc["dim"], sc["dx"]
@@ -66,7 +66,7 @@ def setup(job):
         for i, sk in enumerate(job["sinks"], 1):      # the opening a sink drains: >= 4 dx, else no flow
             if sk["orifice"] is not None:
                 # from a symmetry plane the line crosses half the opening: D = 2 x its gap
-                half = 2.0 if sk["symmetry_planes"] else 1.0
+                half = 1.0 / orifice_share(sk)
                 orifices.append(half * check_gap(
                     fixed_walls, sk["orifice"], MIN_GAP_DX * dx / half * (1.0 - 1e-6),   # 4 dx passes (float32 STL vertices)
                     f"[[sinks]] {i} {sk['name']!r} key 'orifice'",
